@@ -1,0 +1,56 @@
+"""The hardware-facing parts of the real-time runtime, each pure where it can be.
+
+- :mod:`.protocol`: the UDP wire format (encode/decode, MAC, peer and sequence filtering);
+  normative description in ``docs/protocol.md``.
+- :mod:`.transport`: non-blocking UDP endpoints speaking that protocol.
+- :mod:`.safety`: the pure safety layer between the controller's haptic command and the device.
+- :mod:`.clock`: the fixed-rate loop timer, the runtime's only reader of the clock.
+"""
+
+from telelocomotion.runtime.protocol import (
+    Decoded,
+    EStop,
+    EStopClear,
+    EStopReason,
+    HapticFrame,
+    Heartbeat,
+    MsgType,
+    PeerFilter,
+    Rejection,
+    RejectReason,
+    decode,
+    encode,
+)
+from telelocomotion.runtime.safety import (
+    INITIAL_SAFETY_STATE,
+    Cause,
+    Intervention,
+    SafetyInputs,
+    SafetyLimits,
+    SafetyState,
+    SafetyStep,
+    safety_step,
+)
+
+__all__ = [
+    "INITIAL_SAFETY_STATE",
+    "Cause",
+    "Decoded",
+    "EStop",
+    "EStopClear",
+    "EStopReason",
+    "HapticFrame",
+    "Heartbeat",
+    "Intervention",
+    "MsgType",
+    "PeerFilter",
+    "RejectReason",
+    "Rejection",
+    "SafetyInputs",
+    "SafetyLimits",
+    "SafetyState",
+    "SafetyStep",
+    "decode",
+    "encode",
+    "safety_step",
+]
