@@ -15,6 +15,7 @@ __all__ = [
     "contact_force",
     "cop_for_force",
     "dcm",
+    "discrete_map",
     "exact_tick",
     "natural_frequency",
     "orbital_slope",
@@ -130,3 +131,19 @@ def cop_for_force(x_m: float, force_n: float, mass_kg: float, omega: float) -> f
     positive("mass_kg", mass_kg)
     positive("omega", omega)
     return x_m - force_n / (mass_kg * omega * omega)
+
+
+def discrete_map(
+    x_m: float, xdot_mps: float, y_m: float, ydot_mps: float, step_length_m: float
+) -> tuple[float, float, float, float]:
+    """Reset ``Delta_{D->S}`` of the robot's hybrid model (``discretemap``, ``hybriddyn``).
+
+    ``x+ = x- - l``; velocities and the frontal state are unchanged. ``x`` is the CoM relative
+    to the stance foot, so the map is the change of stance frame at a step of length ``l``.
+    """
+    finite("x_m", x_m)
+    finite("xdot_mps", xdot_mps)
+    finite("y_m", y_m)
+    finite("ydot_mps", ydot_mps)
+    finite("step_length_m", step_length_m)
+    return x_m - step_length_m, xdot_mps, y_m, ydot_mps

@@ -1,0 +1,500 @@
+"""The telelocomotion controller: what ran on the paper's real-time computer (``block_diagram``).
+
+Each tick, :meth:`TelelocomotionController.step` takes what the interface measured and the robot's
+state, and returns the robot command and the haptic command. It holds no clock (time comes from
+the records' ``t_s``), never sleeps, and does not know whether the pilot and robot behind its
+ports are simulated, replayed or real. It composes the foundation's laws and writes none itself:
+
+1. pilot gait state machine with hysteresis (:mod:`gait`) and the step-time estimate ``T_s``
+   (previous single-support duration; section ``implementation``);
+2. the human walking reference (:mod:`reference`, ``endofstepCoM`` .. ``DCMtrajclosedform``), with
+   the DCM surrogate and the elongation of ``T_s``;
+3. the bilateral laws: sagittal ``robotfeedforward``, ``robotfeedback``, ``HMIforce``,
+   ``virtualspringeq``; frontal after Ramos & Kim 2018 (:mod:`bilateral`);
+4. the step-length law ``steplengtheqfinal`` (:mod:`step_placement`), continuously in the swing;
+5. the robot gait state machine (equations.md section 4) and the swing-foot targets (section 5).
+
+Frames: the pilot's CoM is read from its feet midpoint (latched at each pilot touch-down), the
+robot's sagittal DCM from its stance foot (latched at each robot lift-off), its frontal DCM from
+its feet midpoint (latched at each robot touch-down). So shifting the pilot in the interface or
+the robot in the world changes nothing.
+
+Step phase: the reference's step starts when the *robot* lifts off, which it does when the pilot
+lifts the matching foot. The reference reset (``begofstepCoM``) and the robot's stance-frame reset
+(``discretemap``) then happen on the same tick, which is what ``steplengtheq`` assumes. In double
+support the reference sits at its end of step (it tracks the pilot's DCM, the lab's choice) and
+the feedforward is off.
+
+Safety: a measurement that is non-finite, missing or out of range, or a robot state that is not
+finite, raises a :class:`Fault` flag and gives the safe reaction: zero haptic force, and the
+robot brought to and held in double support with its CoP on its own capture point. A fallen
+robot gets the same reaction, flagged ``ROBOT_FELL``. Nothing raises and no NaN leaves.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntFlag
+
+from telelocomotion._validate import finite, nonnegative, positive
+from telelocomotion.bilateral import (
+    frontal_robot_force,
+    hmi_force,
+    robot_feedback,
+    robot_feedforward,
+    virtual_spring,
+)
+from telelocomotion.gait import GaitParams, foot_lifted, lever_rule_loads
+from telelocomotion.interface import (
+    ZERO_HAPTICS,
+    HapticCommand,
+    InterfaceMeasurement,
+    RobotCommand,
+    RobotState,
+    Side,
+    Support,
+)
+from telelocomotion.lipm import contact_force, cop_for_force, dcm, exact_tick
+from telelocomotion.params import HUMAN, TELLO, Body
+from telelocomotion.reference import (
+    beginning_of_step_dcm,
+    dcm_surrogate,
+    effective_step_time,
+    reference_at,
+)
+from telelocomotion.robot import RobotParams
+from telelocomotion.step_placement import step_length_closed_loop, swing_blend
+
+__all__ = ["ControllerParams", "ControllerState", "Fault", "TelelocomotionController"]
+
+
+class Fault(IntFlag):
+    """Why the controller fell back to its safe reaction this tick (bitmask, 0 = healthy)."""
+
+    NONE = 0
+    NON_FINITE = 1
+    """A measured value is NaN or infinite."""
+    MISSING = 2
+    """A measured value is absent (None or not a number)."""
+    OUT_OF_RANGE = 4
+    """A measured value is finite but outside the physical envelope (ControllerParams)."""
+    ROBOT_STATE = 8
+    """The robot state is not finite."""
+    ROBOT_FELL = 16
+    """The robot reports a fall."""
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    """Gains, assumptions and validation limits. Defaults: equations.md and the lab's values."""
+
+    human: Body = HUMAN
+    robot: Body = TELLO
+    gait: GaitParams = field(default_factory=GaitParams)
+    kx_per_weight: float = 5.0
+    """Sagittal feedback gain ``K_x = c m_R g``: c (lab 3 to 15)."""
+    ky_per_weight: float = 5.0
+    """Frontal feedback gain ``K_y = c m_R g``: c (lab 1.5 to 25)."""
+    dcm_deadband_m: float = 0.05
+    """Dead-band past which the pilot CoM stands in for its DCM, m (lab 0.05 or 0.10)."""
+    dcm_surrogate_gain: float = 1.0
+    """``K_xi`` of the surrogate ``xi := K_xi x_H`` (lab 1.0 to 2.0)."""
+    initial_step_time_s: float = 0.25
+    """``T_s`` before the pilot has finished a step, s (lab 0.25)."""
+    min_step_time_s: float = 0.10
+    max_step_time_s: float = 1.50
+    """Measured single supports are clipped to this range before they become ``T_s``."""
+    assumed_dsp_s: float = 0.07
+    """``T_DSP`` of ``steplengtheqfinal``, s: the double support of the default pilot."""
+    max_step_m: float = 0.5
+    """Saturation of ``steplengtheqfinal`` (lab: 0.5 m for Tello)."""
+    observer_tau_s: float = 0.005
+    """Time constant of the low-pass on the robot disturbance estimate, s; 0 for none."""
+    use_disturbance_estimate: bool = True
+    """Feed the estimated push on the robot into ``HMIforce``; False makes the estimate zero."""
+    max_com_offset_m: float = 1.0
+    max_com_speed_mps: float = 3.0
+    max_foot_height_m: float = 0.5
+    max_foot_force_share: float = 4.0
+    """Validation envelope of the measurement: offsets from the interface origin, speeds,
+    foot heights, and plate forces as a share of the pilot's weight."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "kx_per_weight",
+            "ky_per_weight",
+            "initial_step_time_s",
+            "min_step_time_s",
+            "max_step_time_s",
+            "max_step_m",
+            "max_com_offset_m",
+            "max_com_speed_mps",
+            "max_foot_height_m",
+            "max_foot_force_share",
+        ):
+            positive(name, getattr(self, name))
+        for name in ("dcm_deadband_m", "assumed_dsp_s", "observer_tau_s"):
+            nonnegative(name, getattr(self, name))
+        finite("dcm_surrogate_gain", self.dcm_surrogate_gain)
+
+    def robot_plant_params(self) -> RobotParams:
+        """Plant parameters that agree with this controller (same body, same step bound)."""
+        return RobotParams(body=self.robot, max_step_m=self.max_step_m)
+
+    def as_dict(self) -> dict:
+        """Plain JSON types, for logs."""
+        from telelocomotion.runner import _plain
+
+        return _plain(self)
+
+
+@dataclass(slots=True)
+class ControllerState:
+    """Everything the controller remembers between ticks: plain values, readable for logging."""
+
+    started: bool = False
+    fault: Fault = Fault.NONE
+    # Pilot side.
+    pilot_lifted: list[bool] = field(default_factory=lambda: [False, False])
+    pilot_support: Support = Support.DOUBLE
+    pilot_liftoff_t: float = 0.0
+    pilot_mid_x: float = 0.0
+    pilot_mid_y: float = 0.0
+    step_time_s: float = 0.25
+    pilot_steps: int = 0
+    # Reference (human units, pilot frame).
+    xi_h: float = 0.0
+    ref_x: float = 0.0
+    ref_v: float = 0.0
+    ref_xi: float = 0.0
+    ref_xi_plus: float = 0.0
+    ref_x_plus: float = 0.0
+    ref_step_time: float = 0.25
+    ref_phase_s: float = 0.0
+    # Robot side (world frame latches).
+    robot_support: Support = Support.DOUBLE
+    robot_dsp_start_t: float = 0.0
+    robot_liftoff_t: float = 0.0
+    stance_x: float = 0.0
+    robot_mid_y: float = 0.0
+    swing_x0: float = 0.0
+    step_length: float = 0.0
+    robot_steps: int = 0
+    xi_r_x: float = 0.0
+    xi_r_y: float = 0.0
+    # Forces.
+    f_ff: float = 0.0
+    f_fb: float = 0.0
+    f_y: float = 0.0
+    cop_cmd_x: float = 0.0
+    cop_cmd_y: float = 0.0
+    f_ext_x: float = 0.0
+    f_ext_y: float = 0.0
+    last_robot: RobotState | None = None
+
+
+class TelelocomotionController:
+    """The controller block: ``step(measurement, robot_state) -> (RobotCommand, HapticCommand)``."""
+
+    def __init__(self, params: ControllerParams | None = None) -> None:
+        self.params = p = params or ControllerParams()
+        self.state = ControllerState(step_time_s=p.initial_step_time_s)
+        h, r = p.human, p.robot
+        self._mh, self._wh, self._hh, self._weight_h = (
+            h.mass_kg,
+            h.omega,
+            h.com_height_m,
+            h.weight_n,
+        )
+        self._mr, self._wr, self._hr, self._weight_r = (
+            r.mass_kg,
+            r.omega,
+            r.com_height_m,
+            r.weight_n,
+        )
+        self._kx = p.kx_per_weight * self._weight_r
+        self._ky = p.ky_per_weight * self._weight_r
+        self._scale = self._hr / self._hh
+
+    # ------------------------------------------------------------------ validation
+    def check_measurement(self, m: InterfaceMeasurement) -> Fault:
+        """Classify a measurement: :data:`Fault.NONE` if usable."""
+        p = self.params
+        try:
+            values = (
+                m.t_s,
+                m.com_x_m,
+                m.com_y_m,
+                m.com_vx_mps,
+                m.com_vy_mps,
+                m.cop_x_m,
+                m.cop_y_m,
+                *m.left,
+                *m.right,
+            )
+            if len(values) != 15:
+                return Fault.MISSING
+            for v in values:
+                if not math.isfinite(v):
+                    return Fault.NON_FINITE
+        except (TypeError, AttributeError):
+            return Fault.MISSING
+        lim, vlim = p.max_com_offset_m, p.max_com_speed_mps
+        fmax = p.max_foot_force_share * self._weight_h
+        fmin = -0.05 * self._weight_h
+        if (
+            abs(m.com_x_m) > lim
+            or abs(m.com_y_m) > lim
+            or abs(m.cop_x_m) > lim
+            or abs(m.cop_y_m) > lim
+            or abs(m.com_vx_mps) > vlim
+            or abs(m.com_vy_mps) > vlim
+        ):
+            return Fault.OUT_OF_RANGE
+        for f in (m.left, m.right):
+            if (
+                not -0.05 <= f.height_m <= p.max_foot_height_m
+                or not fmin <= f.force_n <= fmax
+                or abs(f.x_m) > lim
+                or abs(f.y_m) > lim
+            ):
+                return Fault.OUT_OF_RANGE
+        return Fault.NONE
+
+    @staticmethod
+    def _robot_ok(r: RobotState) -> bool:
+        try:
+            return all(
+                math.isfinite(v)
+                for v in (
+                    r.t_s,
+                    r.com_x_m,
+                    r.com_vx_mps,
+                    r.com_y_m,
+                    r.com_vy_mps,
+                    *r.left,
+                    *r.right,
+                    r.cop_x_m,
+                    r.cop_y_m,
+                )
+            )
+        except TypeError:
+            return False
+
+    # ------------------------------------------------------------------ the tick
+    def step(self, m: InterfaceMeasurement, r: RobotState) -> tuple[RobotCommand, HapticCommand]:
+        """One control tick. Never raises on bad data: see :class:`Fault`."""
+        s = self.state
+        fault = self.check_measurement(m)
+        if not self._robot_ok(r):
+            fault |= Fault.ROBOT_STATE
+        elif r.fell:
+            fault |= Fault.ROBOT_FELL
+        s.fault = fault
+        if fault:
+            return self._safe(r, fault), ZERO_HAPTICS
+        if not s.started:
+            self._start(m, r)
+        self._observe_disturbance(r)
+        self._pilot_fsm(m)
+        return self._control(m, r)
+
+    def _start(self, m: InterfaceMeasurement, r: RobotState) -> None:
+        s = self.state
+        s.started = True
+        s.pilot_mid_x = 0.5 * (m.left.x_m + m.right.x_m)
+        s.pilot_mid_y = 0.5 * (m.left.y_m + m.right.y_m)
+        s.robot_support = r.support
+        s.stance_x = 0.5 * (r.left.x_m + r.right.x_m)
+        s.robot_mid_y = 0.5 * (r.left.y_m + r.right.y_m)
+        s.robot_dsp_start_t = r.t_s
+        s.pilot_liftoff_t = m.t_s
+
+    def _observe_disturbance(self, r: RobotState) -> None:
+        """Estimate the push on the robot from one tick's velocity residual (exact for the LIP).
+
+        With the applied CoP ``p`` held over the tick, ``v1 = v1(F = 0) + F sinh(w dt)/(m w)``
+        (``exact_tick``), so ``F = (v1 - v1(0)) m w / sinh(w dt)``, low-passed.
+        """
+        s = self.state
+        prev = s.last_robot
+        s.last_robot = r
+        p = self.params
+        if not p.use_disturbance_estimate:
+            s.f_ext_x = s.f_ext_y = 0.0
+            return
+        if prev is None or prev.fell:
+            return
+        dt = r.t_s - prev.t_s
+        if not dt > 0.0:
+            return
+        w, mr = self._wr, self._mr
+        gain = mr * w / math.sinh(w * dt)
+        _, vx0 = exact_tick(prev.com_x_m, prev.com_vx_mps, w, dt, r.cop_x_m)
+        _, vy0 = exact_tick(prev.com_y_m, prev.com_vy_mps, w, dt, r.cop_y_m)
+        fx, fy = (r.com_vx_mps - vx0) * gain, (r.com_vy_mps - vy0) * gain
+        a = 1.0 if p.observer_tau_s == 0.0 else dt / (p.observer_tau_s + dt)
+        s.f_ext_x += a * (fx - s.f_ext_x)
+        s.f_ext_y += a * (fy - s.f_ext_y)
+
+    def _pilot_fsm(self, m: InterfaceMeasurement) -> None:
+        s, g = self.state, self.params.gait
+        w = self._weight_h
+        lifted = s.pilot_lifted
+        lifted[0] = foot_lifted(lifted[0], m.left.height_m, m.left.force_n, w, g)
+        lifted[1] = foot_lifted(lifted[1], m.right.height_m, m.right.force_n, w, g)
+        if lifted[0] and lifted[1]:
+            return  # both feet off the plates (a hop): keep the last phase
+        if lifted[0]:
+            new = Support.RIGHT
+        elif lifted[1]:
+            new = Support.LEFT
+        else:
+            new = Support.DOUBLE
+        old = s.pilot_support
+        if new is old:
+            return
+        if old is Support.DOUBLE:
+            s.pilot_liftoff_t = m.t_s
+        elif new is Support.DOUBLE:
+            p = self.params
+            duration = m.t_s - s.pilot_liftoff_t
+            s.step_time_s = min(p.max_step_time_s, max(p.min_step_time_s, duration))
+            s.pilot_steps += 1
+            s.pilot_mid_x = 0.5 * (m.left.x_m + m.right.x_m)
+            s.pilot_mid_y = 0.5 * (m.left.y_m + m.right.y_m)
+        else:  # stance switched without a double support (a run): treat as lift-off
+            s.pilot_liftoff_t = m.t_s
+        s.pilot_support = new
+
+    def _control(
+        self, m: InterfaceMeasurement, r: RobotState
+    ) -> tuple[RobotCommand, HapticCommand]:
+        s, p = self.state, self.params
+        t = r.t_s
+        wh, hh, wr, hr = self._wh, self._hh, self._wr, self._hr
+        # ---------------- robot gait state machine (equations.md section 4)
+        if s.robot_support is Support.DOUBLE:
+            stance = s.pilot_support.stance
+            if stance is not None and t - s.robot_dsp_start_t >= p.gait.min_dsp_s:
+                load_l, load_r = lever_rule_loads(
+                    self._weight_r, r.cop_y_m, r.left.y_m, r.right.y_m
+                )
+                swing_load = load_r if stance is Side.LEFT else load_l
+                if swing_load <= p.gait.robot_unload_n:
+                    s.robot_support = Support.on(stance)
+                    foot, swing = r.foot(stance), r.foot(stance.other)
+                    s.stance_x = foot.x_m
+                    s.swing_x0 = swing.x_m
+                    s.robot_liftoff_t = t
+                    s.robot_steps += 1
+        # ---------------- reference (human units, pilot frame)
+        x_h = m.com_x_m - s.pilot_mid_x
+        xi_h = dcm_surrogate(
+            dcm(x_h, m.com_vx_mps, wh), x_h, p.dcm_deadband_m, p.dcm_surrogate_gain
+        )
+        in_ssp = s.robot_support is not Support.DOUBLE
+        if in_ssp:
+            phase_t = t - s.robot_liftoff_t
+            t_eff = effective_step_time(s.step_time_s, phase_t)
+            ref_x, ref_v, ref_xi, x_plus = reference_at(xi_h, wh, t_eff, phase_t)
+        else:
+            phase_t = 0.0
+            t_eff = s.step_time_s
+            ref_x, ref_v, ref_xi, x_plus = reference_at(xi_h, wh, t_eff, t_eff)
+        xi_plus = beginning_of_step_dcm(xi_h, wh, t_eff)
+        # ---------------- sagittal DBFT (robotfeedforward, robotfeedback)
+        x_r = r.com_x_m - s.stance_x
+        xi_r = dcm(x_r, r.com_vx_mps, wr)
+        f_ff = (
+            robot_feedforward(
+                contact_force(self._mh, wh, ref_x, 0.0), self._weight_r, self._weight_h
+            )
+            if in_ssp
+            else 0.0
+        )
+        f_fb = robot_feedback(ref_xi, hh, xi_r, hr, self._kx)
+        cop_x = cop_for_force(x_r, f_ff + f_fb, self._mr, wr) + s.stance_x
+        # ---------------- frontal DBFT (equations.md section 3)
+        y_r = r.com_y_m - s.robot_mid_y
+        xi_yr = dcm(y_r, r.com_vy_mps, wr)
+        f_yh = contact_force(self._mh, wh, m.com_y_m, m.cop_y_m)
+        xi_yh = dcm(m.com_y_m - s.pilot_mid_y, m.com_vy_mps, wh)
+        f_y = frontal_robot_force(
+            f_yh, xi_yh, hh, xi_yr, hr, self._ky, self._weight_r, self._weight_h
+        )
+        cop_y = cop_for_force(y_r, f_y, self._mr, wr) + s.robot_mid_y
+        # ---------------- step placement and swing foot (steplengtheqfinal, section 5)
+        support = s.robot_support
+        swing_x = swing_y = swing_z = 0.0
+        if in_ssp:
+            stance = support.stance
+            ell = step_length_closed_loop(
+                xi_r, xi_plus, hr, hh, r.com_vx_mps, p.assumed_dsp_s, p.max_step_m
+            )
+            s.step_length = ell
+            pilot_swing = m.foot(stance.other)
+            swing_y = s.robot_mid_y + (pilot_swing.y_m - s.pilot_mid_y) * self._scale
+            swing_z = pilot_swing.height_m * self._scale
+            target = s.stance_x + ell
+            pilot_down = not s.pilot_lifted[stance.other]
+            if pilot_down and phase_t >= p.gait.min_phase * t_eff:
+                # Touch-down: the foot lands on the law's target (swing dynamics ignored).
+                support = Support.DOUBLE
+                swing_x, swing_z = target, 0.0
+                s.robot_support = Support.DOUBLE
+                s.robot_dsp_start_t = t
+                s.robot_mid_y = 0.5 * (r.foot(stance).y_m + swing_y)
+            else:
+                swing_x = swing_blend(s.swing_x0, target, phase_t / t_eff)
+        # ---------------- haptics (HMIforce, virtualspringeq, frontal)
+        fx_b = hmi_force(
+            r.com_vx_mps, hr, wr, ref_v, hh, wh, self._weight_h, self._weight_r, s.f_ext_x
+        )
+        fy_b = hmi_force(
+            r.com_vy_mps, hr, wr, m.com_vy_mps, hh, wh, self._weight_h, self._weight_r, s.f_ext_y
+        )
+        f_s = virtual_spring(self._mh, wh, x_plus)
+        # ---------------- telemetry
+        s.xi_h, s.ref_x, s.ref_v, s.ref_xi = xi_h, ref_x, ref_v, ref_xi
+        s.ref_xi_plus, s.ref_x_plus, s.ref_step_time, s.ref_phase_s = (
+            xi_plus,
+            x_plus,
+            t_eff,
+            phase_t,
+        )
+        s.xi_r_x, s.xi_r_y = xi_r, xi_yr
+        s.f_ff, s.f_fb, s.f_y, s.cop_cmd_x, s.cop_cmd_y = f_ff, f_fb, f_y, cop_x, cop_y
+        return (
+            RobotCommand(cop_x, cop_y, support, swing_x, swing_y, swing_z),
+            HapticCommand(fx_b, f_s, fy_b),
+        )
+
+    # ------------------------------------------------------------------ safe reaction
+    def _safe(self, r: RobotState, fault: Fault) -> RobotCommand:
+        """Zero haptics (by the caller) and the robot to double support, CoP on its DCM."""
+        s, p = self.state, self.params
+        s.f_ff = s.f_fb = s.f_y = 0.0
+        if not self._robot_ok(r):
+            # Nothing sensible to command: hold double support at the last good CoP.
+            s.robot_support = Support.DOUBLE
+            return RobotCommand(s.cop_cmd_x, s.cop_cmd_y, Support.DOUBLE)
+        wr = self._wr
+        xi_x = dcm(r.com_x_m, r.com_vx_mps, wr)
+        xi_y = dcm(r.com_y_m, r.com_vy_mps, wr)
+        s.cop_cmd_x, s.cop_cmd_y = xi_x, xi_y
+        if s.robot_support is Support.DOUBLE or r.fell:
+            s.robot_support = Support.DOUBLE
+            return RobotCommand(xi_x, xi_y, Support.DOUBLE)
+        # In single support: put the swing foot down now, under the robot's capture point
+        # (steplengtheqfinal with a standing reference), at its current width.
+        stance = s.robot_support.stance
+        foot, swing = r.foot(stance), r.foot(stance.other)
+        ell = step_length_closed_loop(
+            xi_x - foot.x_m, 0.0, self._hr, self._hh, r.com_vx_mps, p.assumed_dsp_s, p.max_step_m
+        )
+        s.robot_support = Support.DOUBLE
+        s.robot_dsp_start_t = r.t_s
+        s.robot_mid_y = 0.5 * (foot.y_m + swing.y_m)
+        return RobotCommand(xi_x, xi_y, Support.DOUBLE, foot.x_m + ell, swing.y_m, 0.0)

@@ -1,0 +1,74 @@
+"""Gait state machine laws (equations.md section 4, after Ramos & Kim, T-RO 2018).
+
+Pure predicates; the controller keeps the state. States: DSP, SSP_L (left stance), SSP_R.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from telelocomotion._validate import nonnegative, positive
+
+__all__ = ["GaitParams", "foot_lifted", "lever_rule_loads"]
+
+
+@dataclass(frozen=True, slots=True)
+class GaitParams:
+    """Thresholds of both state machines. Defaults: equations.md section 4 (lab values)."""
+
+    lift_height_m: float = 0.007
+    """A pilot foot is lifted above this height ..."""
+    down_height_m: float = 0.004
+    """... and down again below this one (hysteresis)."""
+    lift_force_share: float = 0.05
+    """... or lifted when its plate carries less than this share of the pilot's weight."""
+    down_force_share: float = 0.10
+    """A foot counts as down only once its plate carries at least this share again."""
+    robot_unload_n: float = 15.0
+    """Robot DSP -> SSP needs the load on the lifting foot below this (lab: ~15 N for Tello)."""
+    min_dsp_s: float = 0.03
+    """Shortest robot double support before it may lift a foot, s."""
+    min_phase: float = 0.5
+    """Robot SSP -> DSP needs the step phase ``t_step / T_s`` past this."""
+
+    def __post_init__(self) -> None:
+        positive("lift_height_m", self.lift_height_m)
+        nonnegative("down_height_m", self.down_height_m)
+        if self.down_height_m >= self.lift_height_m:
+            raise ValueError("down_height_m must be below lift_height_m (hysteresis)")
+        nonnegative("lift_force_share", self.lift_force_share)
+        if not self.lift_force_share < self.down_force_share <= 1.0:
+            raise ValueError("need lift_force_share < down_force_share <= 1")
+        nonnegative("robot_unload_n", self.robot_unload_n)
+        nonnegative("min_dsp_s", self.min_dsp_s)
+        nonnegative("min_phase", self.min_phase)
+
+
+def foot_lifted(
+    was_lifted: bool, height_m: float, force_n: float, weight_n: float, p: GaitParams
+) -> bool:
+    """Hysteretic contact detector for one pilot foot (equations.md section 4).
+
+    Lifts when the sole rises above ``lift_height_m`` or the plate unloads below
+    ``lift_force_share`` of the weight; comes down when it is below ``down_height_m`` and
+    carries at least ``down_force_share``.
+    """
+    if was_lifted:
+        return not (height_m < p.down_height_m and force_n >= p.down_force_share * weight_n)
+    return height_m > p.lift_height_m or force_n < p.lift_force_share * weight_n
+
+
+def lever_rule_loads(
+    weight_n: float, cop_y_m: float, left_y_m: float, right_y_m: float
+) -> tuple[float, float]:
+    """Vertical loads ``(F_left, F_right)`` from the CoP by the lever rule (equations.md §4).
+
+    ``F_left = m g (p_y - y_right)/(y_left - y_right)``, clipped to ``[0, m g]``; world or
+    interface frame, as long as all three positions share it.
+    """
+    nonnegative("weight_n", weight_n)
+    span = left_y_m - right_y_m
+    if abs(span) < 1e-9:
+        return 0.5 * weight_n, 0.5 * weight_n
+    share = min(1.0, max(0.0, (cop_y_m - right_y_m) / span))
+    return weight_n * share, weight_n * (1.0 - share)

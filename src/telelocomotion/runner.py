@@ -1,0 +1,257 @@
+"""The closed-loop runner: the one owner of time (paper Fig. ``block_diagram``, simulated).
+
+Each tick of ``dt_s`` (1 kHz by default) it reads the pilot's measurement and the robot's state,
+runs the controller, records the tick, and advances the robot (with any scheduled push) and the
+pilot (with the haptic force, or none when haptics are off). Nothing else reads a clock or
+sleeps, so runs are faster than real time and deterministic: the pilot's seed is the only source
+of randomness.
+
+Recording: one float64 row per tick, named by :data:`telelocomotion.channels.NAMES`, buffered in
+chunks and handed to a sink (memory, or a log file) so that long runs stream to disk.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from telelocomotion import __version__
+from telelocomotion._validate import nonnegative, positive
+from telelocomotion.channels import NAMES
+from telelocomotion.controller import TelelocomotionController
+from telelocomotion.interface import (
+    ZERO_HAPTICS,
+    HapticCommand,
+    InterfaceMeasurement,
+)
+from telelocomotion.robot import RobotPlant
+
+__all__ = ["MemorySink", "Push", "Simulation", "Sink"]
+
+
+class Pilot(Protocol):
+    """What the runner needs of a pilot block. Note what it is *not* given: the robot."""
+
+    def measurement(self) -> InterfaceMeasurement: ...
+
+    def advance(
+        self, dt_s: float, haptic: HapticCommand, disturbance_n: tuple[float, float] = ...
+    ) -> InterfaceMeasurement: ...
+
+
+class Sink(Protocol):
+    """Where recorded ticks go, a chunk at a time."""
+
+    def open(self, channels: Sequence[str], metadata: dict) -> None: ...
+
+    def write(self, block: np.ndarray) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class MemorySink:
+    """Keeps every chunk in memory; ``columns()`` gives one array per channel."""
+
+    def __init__(self) -> None:
+        self.channels: tuple[str, ...] = ()
+        self.metadata: dict = {}
+        self._blocks: list[np.ndarray] = []
+
+    def open(self, channels: Sequence[str], metadata: dict) -> None:
+        self.channels, self.metadata, self._blocks = tuple(channels), metadata, []
+
+    def write(self, block: np.ndarray) -> None:
+        self._blocks.append(block)
+
+    def close(self) -> None:
+        pass
+
+    def array(self) -> np.ndarray:
+        if not self._blocks:
+            return np.empty((0, len(self.channels)))
+        return np.concatenate(self._blocks)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        a = self.array()
+        return {name: a[:, i] for i, name in enumerate(self.channels)}
+
+
+@dataclass(frozen=True, slots=True)
+class Push:
+    """A push on the robot CoM: ``force_n`` (x, y), N, from ``start_s`` for ``duration_s``."""
+
+    start_s: float
+    duration_s: float
+    force_n: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        nonnegative("start_s", self.start_s)
+        positive("duration_s", self.duration_s)
+        if not all(math.isfinite(f) for f in self.force_n):
+            raise ValueError(f"force_n must be finite, got {self.force_n!r}")
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        if self.start_s <= t_s < self.start_s + self.duration_s:
+            return self.force_n
+        return 0.0, 0.0
+
+
+@dataclass
+class RunSummary:
+    """What a run did, in brief."""
+
+    ticks: int
+    duration_s: float
+    robot_steps: int
+    pilot_steps: int
+    fell: bool
+    faults: int
+    interrupted: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class Simulation:
+    """Pilot, controller and robot advanced in lock-step at a fixed tick, in simulated time."""
+
+    def __init__(
+        self,
+        pilot: Pilot,
+        controller: TelelocomotionController | None = None,
+        robot: RobotPlant | None = None,
+        *,
+        dt_s: float = 0.001,
+        pushes: Sequence[Push] = (),
+        haptics: bool = True,
+        sink: Sink | None = None,
+        metadata: dict | None = None,
+        chunk_ticks: int = 1000,
+        measurement_filter: Callable[[InterfaceMeasurement, int], InterfaceMeasurement]
+        | None = None,
+    ) -> None:
+        positive("dt_s", dt_s)
+        if chunk_ticks < 1:
+            raise ValueError(f"chunk_ticks must be >= 1, got {chunk_ticks}")
+        self.pilot = pilot
+        self.controller = controller or TelelocomotionController()
+        self.robot = robot or RobotPlant(self.controller.params.robot_plant_params())
+        self.dt = dt_s
+        self.pushes = tuple(pushes)
+        self.haptics = haptics
+        self.sink = sink if sink is not None else MemorySink()
+        self.metadata = dict(metadata or {})
+        self.chunk = chunk_ticks
+        self.measurement_filter = measurement_filter
+        self.faults = 0
+
+    def run_metadata(self) -> dict:
+        """Versions and parameters of the run, for the log."""
+        meta = {
+            "telelocomotion_version": __version__,
+            "numpy_version": np.__version__,
+            "dt_s": self.dt,
+            "haptics": self.haptics,
+            "pushes": [
+                {"start_s": p.start_s, "duration_s": p.duration_s, "force_n": list(p.force_n)}
+                for p in self.pushes
+            ],
+            "controller": self.controller.params.as_dict(),
+            "robot": _plain(self.robot.params),
+        }
+        pilot_meta = getattr(self.pilot, "metadata", None)
+        if callable(pilot_meta):
+            meta["pilot"] = pilot_meta()
+        meta.update(self.metadata)
+        return meta
+
+    def run(self, duration_s: float, progress: Callable[[float], None] | None = None) -> RunSummary:
+        """Run for ``duration_s`` of simulated time. Ctrl-C stops it with the log intact."""
+        positive("duration_s", duration_s)
+        n = round(duration_s / self.dt)
+        pilot, ctrl, robot, sink = self.pilot, self.controller, self.robot, self.sink
+        cs = ctrl.state
+        dt = self.dt
+        pushes = self.pushes
+        haptics = self.haptics
+        filt = self.measurement_filter
+        sink.open(NAMES, self.run_metadata())
+        rows: list[tuple] = []
+        append = rows.append
+        chunk = self.chunk
+        interrupted = False
+        i = 0
+        try:
+            for i in range(n):
+                m = pilot.measurement()
+                if filt is not None:
+                    m = filt(m, i)
+                r = robot.state()
+                cmd, hap = ctrl.step(m, r)
+                if cs.fault:
+                    self.faults += 1
+                t = r.t_s
+                push = (0.0, 0.0)
+                for p in pushes:
+                    f = p.at(t)
+                    if f != (0.0, 0.0):
+                        push = (push[0] + f[0], push[1] + f[1])
+                lf, rf, ml, mr = r.left, r.right, m.left, m.right
+                append((
+                    t,
+                    m.com_x_m, m.com_y_m, m.com_vx_mps, m.com_vy_mps, m.cop_x_m, m.cop_y_m,
+                    ml.x_m, ml.y_m, ml.height_m, ml.force_n,
+                    mr.x_m, mr.y_m, mr.height_m, mr.force_n,
+                    cs.pilot_support,
+                    cs.xi_h, cs.ref_x, cs.ref_v, cs.ref_xi, cs.ref_xi_plus, cs.ref_step_time,
+                    cs.ref_phase_s,
+                    r.com_x_m, r.com_vx_mps, r.com_y_m, r.com_vy_mps, r.cop_x_m, r.cop_y_m,
+                    lf.x_m, lf.y_m, lf.z_m, rf.x_m, rf.y_m, rf.z_m,
+                    r.support, cs.xi_r_x, cs.xi_r_y, push[0], push[1], r.fell,
+                    cs.f_ff, cs.f_fb, cs.f_y, cs.cop_cmd_x, cs.cop_cmd_y, cs.step_length,
+                    cs.fault,
+                    hap.fx_bilateral_n, hap.fx_spring_n, hap.fy_bilateral_n,
+                ))  # fmt: skip
+                if len(rows) >= chunk:
+                    sink.write(_block(rows))
+                    rows.clear()
+                robot.advance(dt, cmd, push)
+                pilot.advance(dt, hap if haptics else ZERO_HAPTICS)
+                if progress is not None and i % 100 == 0:
+                    progress(t)
+            else:
+                i = n
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if rows:
+                sink.write(_block(rows))
+            sink.close()
+        return RunSummary(
+            ticks=i,
+            duration_s=i * dt,
+            robot_steps=robot.liftoffs,
+            pilot_steps=cs.pilot_steps,
+            fell=robot.fell or bool(getattr(pilot, "fell", False)),
+            faults=self.faults,
+            interrupted=interrupted,
+        )
+
+
+def _block(rows: list[tuple]) -> np.ndarray:
+    return np.array(rows, dtype=np.float64)
+
+
+def _plain(obj: object) -> object:
+    """A dataclass (possibly nested) as plain JSON types."""
+    from dataclasses import fields, is_dataclass
+
+    if is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple | list):
+        return [_plain(v) for v in obj]
+    if hasattr(obj, "name") and hasattr(obj, "value"):  # enums
+        return obj.name
+    return obj
