@@ -242,6 +242,18 @@ def test_garbage_and_non_logs_raise_log_error(tmp_path):
         read_log(other)
 
 
+def test_runner_protocol_open_with_path_in_constructor(tmp_path):
+    path = tmp_path / "run.mcap"
+    sink = McapSink(path, chunk_size=4096)
+    sink.open(NAMES, META)  # as telelocomotion.runner.Simulation calls it
+    sink.write(make_blocks(1, 20)[0])
+    sink.close()
+    log = read_log(path)
+    assert log.complete and log.n_ticks == 20 and log.metadata == META
+    with pytest.raises(LogError, match="no file to write"):
+        McapSink().open(NAMES, META)
+
+
 def test_sink_rejects_misuse(tmp_path):
     sink = McapSink()
     with pytest.raises(LogError, match="before open"):

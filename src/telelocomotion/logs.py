@@ -188,6 +188,8 @@ class McapSink:
     """The runner's log sink: streams ticks into an MCAP file (see the module docstring).
 
     Args:
+        path_or_file: where to write, when :meth:`open` is called with only channels and
+            metadata (the runner's ``Sink`` protocol: ``open(channels, metadata)``).
         chunk_size: bytes of uncompressed messages after which a chunk is closed and written.
             Every :meth:`write` also closes its last chunk, so a killed run loses at most the
             block being written.
@@ -196,12 +198,21 @@ class McapSink:
 
     Usage::
 
+        Simulation(..., sink=McapSink("run.mcap")).run(10.0)  # the runner opens and closes it
+
         with McapSink() as sink:
             sink.open("run.mcap", NAMES, {"experiment": "walking", "seed": 1})
             sink.write(block)  # (n_ticks, n_channels) float64, channel order
     """
 
-    def __init__(self, chunk_size: int = 1 << 20, compression: str = "zstd") -> None:
+    def __init__(
+        self,
+        path_or_file: str | os.PathLike[str] | IO[bytes] | None = None,
+        *,
+        chunk_size: int = 1 << 20,
+        compression: str = "zstd",
+    ) -> None:
+        self._target = path_or_file
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be > 0 bytes, got {chunk_size}")
         if compression == "zstd":
@@ -247,13 +258,11 @@ class McapSink:
 
     # -- sink contract ---------------------------------------------------------------------
 
-    def open(
-        self,
-        path_or_file: str | os.PathLike[str] | IO[bytes],
-        channels: Sequence[str],
-        metadata: Mapping[str, Any],
-    ) -> None:
+    def open(self, *args: Any) -> None:
         """Start a log: header, metadata, schema, channels and the run message, flushed to disk.
+
+        Called as ``open(path_or_file, channels, metadata)``, or as ``open(channels, metadata)``
+        (the runner's protocol) when the path was given to the constructor.
 
         Args:
             path_or_file: file path (created or truncated) or a binary file opened for writing.
@@ -268,6 +277,16 @@ class McapSink:
         from mcap import records as r
         from mcap.data_stream import RecordBuilder
 
+        if len(args) == 3:
+            path_or_file, channels, metadata = args
+        elif len(args) == 2:
+            if self._target is None:
+                raise LogError(
+                    "no file to write: give it as McapSink(path) or open(path, channels, metadata)"
+                )
+            path_or_file, (channels, metadata) = self._target, args
+        else:
+            raise TypeError("open(path_or_file, channels, metadata) or open(channels, metadata)")
         if self._file is not None or self._closed:
             raise LogError("this McapSink is already in use; make a new one per log")
         channels = tuple(channels)
