@@ -9,7 +9,8 @@ Sign convention (equations.md section 2). Every force here is positive along +x 
 torso ``F_HMI + F_s``, i.e. ``m_H xddot_H = F_H + F_s + F_HMI``: the paper's ``- F_s`` in
 ``humanCoMdyn`` is read as the reaction of the spring, so that a forward lean (``x_HW+ < 0``)
 gives ``F_s < 0``, a backward pull. Weights ``m g`` stand for the paper's ``m h omega^2``, which
-is the same number (equations.md section 1).
+is the same number (equations.md section 1). Each law has an ``*_unchecked`` twin, as in
+:mod:`telelocomotion.lipm`.
 """
 
 from __future__ import annotations
@@ -18,10 +19,15 @@ from telelocomotion._validate import finite, positive
 
 __all__ = [
     "frontal_robot_force",
+    "frontal_robot_force_unchecked",
     "hmi_force",
+    "hmi_force_unchecked",
     "robot_feedback",
+    "robot_feedback_unchecked",
     "robot_feedforward",
+    "robot_feedforward_unchecked",
     "virtual_spring",
+    "virtual_spring_unchecked",
 ]
 
 
@@ -35,6 +41,13 @@ def robot_feedforward(f_ref_n: float, robot_weight_n: float, human_weight_n: flo
     finite("f_ref_n", f_ref_n)
     positive("robot_weight_n", robot_weight_n)
     positive("human_weight_n", human_weight_n)
+    return robot_feedforward_unchecked(f_ref_n, robot_weight_n, human_weight_n)
+
+
+def robot_feedforward_unchecked(
+    f_ref_n: float, robot_weight_n: float, human_weight_n: float
+) -> float:
+    """:func:`robot_feedforward` without argument checks."""
     return f_ref_n * (robot_weight_n / human_weight_n)
 
 
@@ -52,6 +65,13 @@ def robot_feedback(
     finite("xi_r_m", xi_r_m)
     positive("h_r_m", h_r_m)
     finite("gain_n", gain_n)
+    return robot_feedback_unchecked(xi_ref_m, h_ref_m, xi_r_m, h_r_m, gain_n)
+
+
+def robot_feedback_unchecked(
+    xi_ref_m: float, h_ref_m: float, xi_r_m: float, h_r_m: float, gain_n: float
+) -> float:
+    """:func:`robot_feedback` without argument checks."""
     return gain_n * (xi_ref_m / h_ref_m - xi_r_m / h_r_m)
 
 
@@ -82,6 +102,24 @@ def hmi_force(
     positive("human_weight_n", human_weight_n)
     positive("robot_weight_n", robot_weight_n)
     finite("f_ext_est_n", f_ext_est_n)
+    return hmi_force_unchecked(
+        v_r_mps, h_r_m, omega_r, v_h_mps, h_h_m, omega_h, human_weight_n, robot_weight_n,
+        f_ext_est_n,
+    )  # fmt: skip
+
+
+def hmi_force_unchecked(
+    v_r_mps: float,
+    h_r_m: float,
+    omega_r: float,
+    v_h_mps: float,
+    h_h_m: float,
+    omega_h: float,
+    human_weight_n: float,
+    robot_weight_n: float,
+    f_ext_est_n: float = 0.0,
+) -> float:
+    """:func:`hmi_force` without argument checks."""
     return (
         human_weight_n * (v_r_mps / (h_r_m * omega_r) - v_h_mps / (h_h_m * omega_h))
         + (human_weight_n / robot_weight_n) * f_ext_est_n
@@ -97,6 +135,11 @@ def virtual_spring(mass_h_kg: float, omega_h: float, x_ref_plus_m: float) -> flo
     positive("mass_h_kg", mass_h_kg)
     positive("omega_h", omega_h)
     finite("x_ref_plus_m", x_ref_plus_m)
+    return virtual_spring_unchecked(mass_h_kg, omega_h, x_ref_plus_m)
+
+
+def virtual_spring_unchecked(mass_h_kg: float, omega_h: float, x_ref_plus_m: float) -> float:
+    """:func:`virtual_spring` without argument checks."""
     return mass_h_kg * omega_h * omega_h * x_ref_plus_m
 
 
@@ -120,3 +163,19 @@ def frontal_robot_force(
     return robot_feedforward(f_yh_n, robot_weight_n, human_weight_n) + robot_feedback(
         xi_yh_m, h_h_m, xi_yr_m, h_r_m, gain_n
     )
+
+
+def frontal_robot_force_unchecked(
+    f_yh_n: float,
+    xi_yh_m: float,
+    h_h_m: float,
+    xi_yr_m: float,
+    h_r_m: float,
+    gain_n: float,
+    robot_weight_n: float,
+    human_weight_n: float,
+) -> float:
+    """:func:`frontal_robot_force` without argument checks."""
+    return robot_feedforward_unchecked(
+        f_yh_n, robot_weight_n, human_weight_n
+    ) + robot_feedback_unchecked(xi_yh_m, h_h_m, xi_yr_m, h_r_m, gain_n)

@@ -3,7 +3,8 @@
 Each tick, :meth:`TelelocomotionController.step` takes what the interface measured and the robot's
 state, and returns the robot command and the haptic command. It holds no clock (time comes from
 the records' ``t_s``), never sleeps, and does not know whether the pilot and robot behind its
-ports are simulated, replayed or real. It composes the foundation's laws and writes none itself:
+ports are simulated, replayed or real. It composes the foundation's laws and writes none itself
+(it calls their ``*_unchecked`` twins, having validated its inputs once at its boundary):
 
 1. pilot gait state machine with hysteresis (:mod:`gait`) and the step-time estimate ``T_s``
    (previous single-support duration; section ``implementation``);
@@ -39,12 +40,12 @@ from enum import IntFlag
 
 from telelocomotion._validate import finite, nonnegative, positive
 from telelocomotion.bilateral import (
-    frontal_robot_force,
-    hmi_force,
-    robot_feedback,
-    robot_feedforward,
-    virtual_spring,
+    frontal_robot_force_unchecked as frontal_robot_force,
 )
+from telelocomotion.bilateral import hmi_force_unchecked as hmi_force
+from telelocomotion.bilateral import robot_feedback_unchecked as robot_feedback
+from telelocomotion.bilateral import robot_feedforward_unchecked as robot_feedforward
+from telelocomotion.bilateral import virtual_spring_unchecked as virtual_spring
 from telelocomotion.gait import GaitParams, foot_lifted, lever_rule_loads
 from telelocomotion.interface import (
     ZERO_HAPTICS,
@@ -55,16 +56,19 @@ from telelocomotion.interface import (
     Side,
     Support,
 )
-from telelocomotion.lipm import contact_force, cop_for_force, dcm, exact_tick
+from telelocomotion.lipm import contact_force_unchecked as contact_force
+from telelocomotion.lipm import cop_for_force_unchecked as cop_for_force
+from telelocomotion.lipm import dcm_unchecked as dcm
+from telelocomotion.lipm import exact_tick_unchecked as exact_tick
 from telelocomotion.params import HUMAN, TELLO, Body
-from telelocomotion.reference import (
-    beginning_of_step_dcm,
-    dcm_surrogate,
-    effective_step_time,
-    reference_at,
-)
+from telelocomotion.reference import beginning_of_step_dcm_unchecked as beginning_of_step_dcm
+from telelocomotion.reference import dcm_surrogate_unchecked as dcm_surrogate
+from telelocomotion.reference import reference_at_unchecked as reference_at
 from telelocomotion.robot import RobotParams
-from telelocomotion.step_placement import step_length_closed_loop, swing_blend
+from telelocomotion.step_placement import (
+    step_length_closed_loop_unchecked as step_length_closed_loop,
+)
+from telelocomotion.step_placement import swing_blend_unchecked as swing_blend
 
 __all__ = ["ControllerParams", "ControllerState", "Fault", "TelelocomotionController"]
 
@@ -222,22 +226,15 @@ class TelelocomotionController:
         """Classify a measurement: :data:`Fault.NONE` if usable."""
         p = self.params
         try:
-            values = (
-                m.t_s,
-                m.com_x_m,
-                m.com_y_m,
-                m.com_vx_mps,
-                m.com_vy_mps,
-                m.cop_x_m,
-                m.cop_y_m,
-                *m.left,
-                *m.right,
-            )
-            if len(values) != 15:
-                return Fault.MISSING
-            for v in values:
-                if not math.isfinite(v):
-                    return Fault.NON_FINITE
+            lf, rf = m.left, m.right
+            # A sum of finite floats is finite; any NaN or inf (or an overflow) makes it not.
+            total = (
+                m.t_s + m.com_x_m + m.com_y_m + m.com_vx_mps + m.com_vy_mps + m.cop_x_m
+                + m.cop_y_m + lf.x_m + lf.y_m + lf.height_m + lf.force_n + rf.x_m + rf.y_m
+                + rf.height_m + rf.force_n
+            )  # fmt: skip
+            if not math.isfinite(total):
+                return Fault.NON_FINITE
         except (TypeError, AttributeError):
             return Fault.MISSING
         lim, vlim = p.max_com_offset_m, p.max_com_speed_mps
@@ -265,21 +262,12 @@ class TelelocomotionController:
     @staticmethod
     def _robot_ok(r: RobotState) -> bool:
         try:
-            return all(
-                math.isfinite(v)
-                for v in (
-                    r.t_s,
-                    r.com_x_m,
-                    r.com_vx_mps,
-                    r.com_y_m,
-                    r.com_vy_mps,
-                    *r.left,
-                    *r.right,
-                    r.cop_x_m,
-                    r.cop_y_m,
-                )
-            )
-        except TypeError:
+            lf, rf = r.left, r.right
+            return math.isfinite(
+                r.t_s + r.com_x_m + r.com_vx_mps + r.com_y_m + r.com_vy_mps + r.cop_x_m
+                + r.cop_y_m + lf.x_m + lf.y_m + lf.z_m + rf.x_m + rf.y_m + rf.z_m
+            )  # fmt: skip
+        except (TypeError, AttributeError):
             return False
 
     # ------------------------------------------------------------------ the tick
@@ -397,7 +385,7 @@ class TelelocomotionController:
         in_ssp = s.robot_support is not Support.DOUBLE
         if in_ssp:
             phase_t = t - s.robot_liftoff_t
-            t_eff = effective_step_time(s.step_time_s, phase_t)
+            t_eff = max(s.step_time_s, phase_t)  # effective_step_time (elongation)
             ref_x, ref_v, ref_xi, x_plus = reference_at(xi_h, wh, t_eff, phase_t)
         else:
             phase_t = 0.0

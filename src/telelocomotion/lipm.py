@@ -3,6 +3,11 @@
 All positions are relative to the frame the caller chooses (the stance foot, the feet midpoint,
 the world); the LIP is invariant under translation as long as the CoM ``x`` and the CoP ``p``
 are in the same frame. Units: m, m/s, s, N, kg.
+
+Each law checks its arguments and raises ``ValueError`` naming a bad one. The hot ones also come
+as ``*_unchecked`` twins holding the formula itself (the checked function calls its twin, so the
+law is written once); the controller and the plant use the twins after validating their inputs
+at their own boundary, which keeps a 1 kHz tick cheap.
 """
 
 from __future__ import annotations
@@ -13,14 +18,19 @@ from telelocomotion._validate import finite, positive
 
 __all__ = [
     "contact_force",
+    "contact_force_unchecked",
     "cop_for_force",
+    "cop_for_force_unchecked",
     "dcm",
+    "dcm_unchecked",
     "discrete_map",
     "exact_tick",
+    "exact_tick_unchecked",
     "natural_frequency",
     "orbital_slope",
     "p1_boundary_states",
     "passive_solution",
+    "passive_solution_unchecked",
 ]
 
 
@@ -39,6 +49,11 @@ def dcm(x_m: float, xdot_mps: float, omega: float) -> float:
     finite("x_m", x_m)
     finite("xdot_mps", xdot_mps)
     positive("omega", omega)
+    return dcm_unchecked(x_m, xdot_mps, omega)
+
+
+def dcm_unchecked(x_m: float, xdot_mps: float, omega: float) -> float:
+    """:func:`dcm` without argument checks, for callers that validated at their boundary."""
     return x_m + xdot_mps / omega
 
 
@@ -51,6 +66,11 @@ def contact_force(mass_kg: float, omega: float, x_m: float, cop_m: float) -> flo
     positive("omega", omega)
     finite("x_m", x_m)
     finite("cop_m", cop_m)
+    return contact_force_unchecked(mass_kg, omega, x_m, cop_m)
+
+
+def contact_force_unchecked(mass_kg: float, omega: float, x_m: float, cop_m: float) -> float:
+    """:func:`contact_force` without argument checks."""
     return mass_kg * omega * omega * (x_m - cop_m)
 
 
@@ -64,6 +84,13 @@ def passive_solution(x0_m: float, v0_mps: float, omega: float, t_s: float) -> tu
     finite("v0_mps", v0_mps)
     positive("omega", omega)
     finite("t_s", t_s)
+    return passive_solution_unchecked(x0_m, v0_mps, omega, t_s)
+
+
+def passive_solution_unchecked(
+    x0_m: float, v0_mps: float, omega: float, t_s: float
+) -> tuple[float, float]:
+    """:func:`passive_solution` without argument checks."""
     c1 = 0.5 * (x0_m + v0_mps / omega)
     c2 = 0.5 * (x0_m - v0_mps / omega)
     ep = math.exp(omega * t_s)
@@ -86,12 +113,28 @@ def exact_tick(
     the passive solution (``passiveLIPsol``) of ``x - q`` about the shifted pivot
     ``q = p - F / (m omega^2)``. Not Euler: exact for any ``dt_s``. Returns ``(x, xdot)``.
     """
+    finite("x_m", x_m)
+    finite("v_mps", v_mps)
+    finite("dt_s", dt_s)
     finite("cop_m", cop_m)
     finite("force_n", force_n)
     positive("mass_kg", mass_kg)
     positive("omega", omega)
+    return exact_tick_unchecked(x_m, v_mps, omega, dt_s, cop_m, force_n, mass_kg)
+
+
+def exact_tick_unchecked(
+    x_m: float,
+    v_mps: float,
+    omega: float,
+    dt_s: float,
+    cop_m: float = 0.0,
+    force_n: float = 0.0,
+    mass_kg: float = 1.0,
+) -> tuple[float, float]:
+    """:func:`exact_tick` without argument checks."""
     q = cop_m - force_n / (mass_kg * omega * omega)
-    x1, v1 = passive_solution(x_m - q, v_mps, omega, dt_s)
+    x1, v1 = passive_solution_unchecked(x_m - q, v_mps, omega, dt_s)
     return x1 + q, v1
 
 
@@ -130,6 +173,11 @@ def cop_for_force(x_m: float, force_n: float, mass_kg: float, omega: float) -> f
     finite("force_n", force_n)
     positive("mass_kg", mass_kg)
     positive("omega", omega)
+    return cop_for_force_unchecked(x_m, force_n, mass_kg, omega)
+
+
+def cop_for_force_unchecked(x_m: float, force_n: float, mass_kg: float, omega: float) -> float:
+    """:func:`cop_for_force` without argument checks."""
     return x_m - force_n / (mass_kg * omega * omega)
 
 

@@ -15,11 +15,14 @@ from telelocomotion.lipm import orbital_slope
 
 __all__ = [
     "beginning_of_step_dcm",
+    "beginning_of_step_dcm_unchecked",
     "beginning_of_step_state",
     "dcm_surrogate",
+    "dcm_surrogate_unchecked",
     "effective_step_time",
     "end_of_step_state",
     "reference_at",
+    "reference_at_unchecked",
 ]
 
 
@@ -48,6 +51,11 @@ def beginning_of_step_dcm(xi_h_m: float, omega: float, step_time_s: float) -> fl
     finite("xi_h_m", xi_h_m)
     positive("omega", omega)
     positive("step_time_s", step_time_s)
+    return beginning_of_step_dcm_unchecked(xi_h_m, omega, step_time_s)
+
+
+def beginning_of_step_dcm_unchecked(xi_h_m: float, omega: float, step_time_s: float) -> float:
+    """:func:`beginning_of_step_dcm` without argument checks."""
     return xi_h_m * math.exp(-omega * step_time_s)
 
 
@@ -66,6 +74,13 @@ def reference_at(
     positive("omega", omega)
     positive("step_time_s", step_time_s)
     nonnegative("t_s", t_s)
+    return reference_at_unchecked(xi_h_m, omega, step_time_s, t_s)
+
+
+def reference_at_unchecked(
+    xi_h_m: float, omega: float, step_time_s: float, t_s: float
+) -> tuple[float, float, float, float]:
+    """:func:`reference_at` without argument checks."""
     # Closed forms, written out once for speed (a 1 kHz law): with a = omega T_s / 2,
     # x+ = -xi_H / (1 + coth a) and xdot+ = -coth(a) omega x+.
     coth = 1.0 / math.tanh(0.5 * omega * step_time_s)
@@ -102,6 +117,11 @@ def dcm_surrogate(xi_h_m: float, x_h_m: float, deadband_m: float, gain: float) -
     finite("x_h_m", x_h_m)
     nonnegative("deadband_m", deadband_m)
     finite("gain", gain)
+    return dcm_surrogate_unchecked(xi_h_m, x_h_m, deadband_m, gain)
+
+
+def dcm_surrogate_unchecked(xi_h_m: float, x_h_m: float, deadband_m: float, gain: float) -> float:
+    """:func:`dcm_surrogate` without argument checks."""
     if abs(xi_h_m) > deadband_m:
         return gain * x_h_m
     return xi_h_m

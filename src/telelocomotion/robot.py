@@ -26,7 +26,9 @@ from dataclasses import dataclass
 
 from telelocomotion._validate import positive
 from telelocomotion.interface import FootState, RobotCommand, RobotState, Support
-from telelocomotion.lipm import dcm, discrete_map, exact_tick
+from telelocomotion.lipm import dcm_unchecked as dcm
+from telelocomotion.lipm import discrete_map
+from telelocomotion.lipm import exact_tick_unchecked as exact_tick
 from telelocomotion.params import TELLO, Body
 
 __all__ = ["RobotParams", "RobotPlant"]

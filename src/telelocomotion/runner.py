@@ -183,12 +183,11 @@ class Simulation:
         chunk = self.chunk
         interrupted = False
         i = 0
+        m_next = pilot.measurement()
+        r = robot.state()
         try:
             for i in range(n):
-                m = pilot.measurement()
-                if filt is not None:
-                    m = filt(m, i)
-                r = robot.state()
+                m = m_next if filt is None else filt(m_next, i)
                 cmd, hap = ctrl.step(m, r)
                 if cs.fault:
                     self.faults += 1
@@ -217,8 +216,8 @@ class Simulation:
                 if len(rows) >= chunk:
                     sink.write(_block(rows))
                     rows.clear()
-                robot.advance(dt, cmd, push)
-                pilot.advance(dt, hap if haptics else ZERO_HAPTICS)
+                r = robot.advance(dt, cmd, push)
+                m_next = pilot.advance(dt, hap if haptics else ZERO_HAPTICS)
                 if progress is not None and i % 100 == 0:
                     progress(t)
             else:

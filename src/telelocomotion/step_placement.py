@@ -1,6 +1,7 @@
 """Robot step placement (paper section ``stepplacement``) and the swing-foot profile.
 
-Sagittal, robot units; the robot DCM is measured from its current stance foot.
+Sagittal, robot units; the robot DCM is measured from its current stance foot. Each law has an
+``*_unchecked`` twin, as in :mod:`telelocomotion.lipm`.
 """
 
 from __future__ import annotations
@@ -9,7 +10,14 @@ import math
 
 from telelocomotion._validate import finite, nonnegative, positive
 
-__all__ = ["step_length", "step_length_closed_loop", "swing_blend"]
+__all__ = [
+    "step_length",
+    "step_length_closed_loop",
+    "step_length_closed_loop_unchecked",
+    "step_length_unchecked",
+    "swing_blend",
+    "swing_blend_unchecked",
+]
 
 
 def step_length(xi_r_minus_m: float, xi_ref_plus_m: float, h_r_m: float, h_h_m: float) -> float:
@@ -22,6 +30,13 @@ def step_length(xi_r_minus_m: float, xi_ref_plus_m: float, h_r_m: float, h_h_m: 
     finite("xi_ref_plus_m", xi_ref_plus_m)
     positive("h_r_m", h_r_m)
     positive("h_h_m", h_h_m)
+    return step_length_unchecked(xi_r_minus_m, xi_ref_plus_m, h_r_m, h_h_m)
+
+
+def step_length_unchecked(
+    xi_r_minus_m: float, xi_ref_plus_m: float, h_r_m: float, h_h_m: float
+) -> float:
+    """:func:`step_length` without argument checks."""
     return xi_r_minus_m - xi_ref_plus_m * (h_r_m / h_h_m)
 
 
@@ -43,7 +58,23 @@ def step_length_closed_loop(
     finite("v_r_mps", v_r_mps)
     nonnegative("t_dsp_s", t_dsp_s)
     positive("max_step_m", max_step_m)
-    ell = step_length(xi_r_m, xi_ref_plus_m, h_r_m, h_h_m) + v_r_mps * t_dsp_s
+    step_length(xi_r_m, xi_ref_plus_m, h_r_m, h_h_m)  # checks the rest
+    return step_length_closed_loop_unchecked(
+        xi_r_m, xi_ref_plus_m, h_r_m, h_h_m, v_r_mps, t_dsp_s, max_step_m
+    )
+
+
+def step_length_closed_loop_unchecked(
+    xi_r_m: float,
+    xi_ref_plus_m: float,
+    h_r_m: float,
+    h_h_m: float,
+    v_r_mps: float,
+    t_dsp_s: float,
+    max_step_m: float,
+) -> float:
+    """:func:`step_length_closed_loop` without argument checks."""
+    ell = step_length_unchecked(xi_r_m, xi_ref_plus_m, h_r_m, h_h_m) + v_r_mps * t_dsp_s
     return min(max_step_m, max(-max_step_m, ell))
 
 
@@ -56,6 +87,11 @@ def swing_blend(x0_m: float, xf_m: float, phase: float) -> float:
     finite("x0_m", x0_m)
     finite("xf_m", xf_m)
     finite("phase", phase)
+    return swing_blend_unchecked(x0_m, xf_m, phase)
+
+
+def swing_blend_unchecked(x0_m: float, xf_m: float, phase: float) -> float:
+    """:func:`swing_blend` without argument checks."""
     s = min(1.0, max(0.0, phase))
     c = math.cos(math.pi * s)
     return 0.5 * ((1.0 + c) * x0_m + (1.0 - c) * xf_m)
