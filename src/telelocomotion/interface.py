@@ -37,7 +37,7 @@ class Side(IntEnum):
 
     @property
     def other(self) -> Side:
-        return Side.RIGHT if self is Side.LEFT else Side.LEFT
+        return _OTHER[self]
 
     @property
     def sign(self) -> float:
@@ -54,16 +54,21 @@ class Support(IntEnum):
 
     @staticmethod
     def on(stance: Side) -> Support:
-        return Support.LEFT if stance is Side.LEFT else Support.RIGHT
+        return _ON[stance]
 
     @property
     def stance(self) -> Side | None:
-        return {Support.LEFT: Side.LEFT, Support.RIGHT: Side.RIGHT}.get(self)
+        return _STANCE[self]
 
     @property
     def swing(self) -> Side | None:
-        s = self.stance
-        return None if s is None else s.other
+        return _SWING[self]
+
+
+_OTHER = {Side.LEFT: Side.RIGHT, Side.RIGHT: Side.LEFT}
+_ON = {Side.LEFT: Support.LEFT, Side.RIGHT: Support.RIGHT}
+_STANCE = {Support.DOUBLE: None, Support.LEFT: Side.LEFT, Support.RIGHT: Side.RIGHT}
+_SWING = {Support.DOUBLE: None, Support.LEFT: Side.RIGHT, Support.RIGHT: Side.LEFT}
 
 
 class FootMeasurement(NamedTuple):
