@@ -244,8 +244,7 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
     if estop_in:
         latched = True
     elif latched and inputs.clear_estop and Cause.NON_FINITE_TIME not in active:
-        latched = False
-        gain = 0.0  # re-enable ramps in from zero
+        latched = False  # the gain is 0 while latched: re-enable ramps in from zero
     if latched:
         active.add(Cause.ESTOP)
         if Cause.ESTOP not in state.active:
