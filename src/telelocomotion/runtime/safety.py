@@ -196,13 +196,15 @@ def _clip(x: float, limit: float) -> float:
     return -limit if x < -limit else (limit if x > limit else x)
 
 
-def _largest_fraction(prev: float, delta: float, limit: float) -> float:
-    """Largest s in [0, 1] with ``|prev + s delta| <= limit`` (given ``|prev| <= limit``)."""
-    end = prev + delta
-    if -limit <= end <= limit:
-        return 1.0
-    bound = limit if end > limit else -limit
-    return max(0.0, min(1.0, (bound - prev) / delta))
+def _pull_back(da: float, db: float, excess: float) -> tuple[float, float]:
+    """Shrink the positive ones of two moves, proportionally, so their sum drops by ``excess``.
+
+    Only moves that raise the sum are shrunk (toward zero, i.e. toward the previous output), so
+    each stays within its own slew and between its previous value and its target.
+    """
+    up = max(da, 0.0) + max(db, 0.0)
+    k = max(0.0, 1.0 - excess / up) if up > 0.0 else 0.0
+    return (da * k if da > 0.0 else da), (db * k if db > 0.0 else db)
 
 
 def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) -> SafetyStep:
@@ -305,23 +307,28 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
     dbx, rbx = _step(pbx, target[0], limits.slew_fx_bilateral_nps * dt)
     dsx, rsx = _step(psx, target[1], limits.slew_fx_spring_nps * dt)
     dby, rby = _step(pby, target[2], min(limits.slew_fy_bilateral_nps, limits.slew_fy_nps) * dt)
-    # One common fraction s of the sagittal deltas keeps the total within its slew and magnitude
-    # limits; each component stays between its previous output and its target, so within its
-    # own limits too.
-    dtot = dbx + dsx
-    s = 1.0
+    # The sagittal total must stay in a band: within its magnitude limit and within its slew of
+    # the previous total. If the two component moves leave it, the move(s) pushing the total out
+    # are pulled back toward the previous output (never the other one: a common scaling of both
+    # could deadlock, e.g. bilateral handing over to spring at the total limit).
+    ptot = pbx + psx
     slew_tot = limits.slew_fx_nps * dt
-    if abs(dtot) > slew_tot:
-        s = slew_tot / abs(dtot)
-    s = min(s, _largest_fraction(pbx + psx, dtot, limits.max_fx_n))
-    if s == 1.0:
-        obx = target[0] if rbx else pbx + dbx
-        osx = target[1] if rsx else psx + dsx
-    else:
-        obx, osx = pbx + s * dbx, psx + s * dsx
+    lo = max(-limits.max_fx_n, ptot - slew_tot)
+    hi = min(limits.max_fx_n, ptot + slew_tot)
+    tot = ptot + dbx + dsx
+    fitted = False
+    if tot > hi:
+        dbx, dsx = _pull_back(dbx, dsx, tot - hi)
+        fitted = True
+    elif tot < lo:
+        nbx, nsx = _pull_back(-dbx, -dsx, lo - tot)
+        dbx, dsx = -nbx, -nsx
+        fitted = True
+    obx = target[0] if rbx and not fitted else pbx + dbx
+    osx = target[1] if rsx and not fitted else psx + dsx
     oby = target[2] if rby else pby + dby
     out = HapticCommand(*_within_limits(obx, osx, oby, limits))
-    if not (rbx and rsx and rby and s == 1.0):
+    if fitted or not (rbx and rsx and rby):
         active.add(Cause.SLEW_LIMIT)
     return _finish(state, t_new, out, gain, False, active, details, report_t, fault)
 
