@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import io
 import json
 import math
@@ -91,16 +92,18 @@ def test_schema_lists_every_channel_with_its_unit(tmp_path):
 
 def test_metadata_record_and_run_message(tmp_path):
     path = tmp_path / "run.mcap"
-    write_log(path, make_blocks(1, 10), metadata={**META, "h": np.float64(1.2)})
+    extra = {"h": np.float64(1.2), "side": enum.Enum("Side", "LEFT RIGHT").LEFT}
+    write_log(path, make_blocks(1, 10), metadata={**META, **extra})
     with open(path, "rb") as f:
         reader = make_reader(f)
         records = {m.name: m.metadata for m in reader.iter_metadata()}
         run_msgs = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=[RUN_TOPIC])]
-    assert {k: json.loads(v) for k, v in records["run"].items()} == {**META, "h": 1.2}
+    want = {**META, "h": 1.2, "side": "LEFT"}
+    assert {k: json.loads(v) for k, v in records["run"].items()} == want
     assert json.loads(records["telelocomotion.log"]["channels"]) == list(NAMES)
-    assert run_msgs == [{**META, "h": 1.2}]
+    assert run_msgs == [want]
     log = read_log(path)
-    assert log.metadata == {**META, "h": 1.2}
+    assert log.metadata == want
     assert log.complete and log.problem is None
     assert log.channels == NAMES
 

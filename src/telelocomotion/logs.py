@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import enum
 import io
 import json
 import math
@@ -104,6 +105,8 @@ def _json_default(value: Any) -> Any:
         return value.tolist()
     if isinstance(value, Path):
         return str(value)
+    if isinstance(value, enum.Enum):
+        return value.name
     if isinstance(value, set | frozenset):
         return sorted(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
