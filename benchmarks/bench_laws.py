@@ -13,9 +13,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _timing import baseline, per_call_us, summary  # noqa: E402
-
-from telelocomotion import HUMAN, TELLO, bilateral, lipm, reference, step_placement  # noqa: E402
+from _timing import baseline, per_call_us, summary
+from telelocomotion import HUMAN, TELLO, bilateral, lipm, reference, step_placement
 
 H, R = HUMAN, TELLO
 MH, WH, HH, GH = H.mass_kg, H.omega, H.com_height_m, H.weight_n
@@ -64,9 +63,7 @@ def tick_unchecked() -> tuple[float, ...]:
     )  # fmt: skip
     p_y = lipm.cop_for_force_unchecked(0.01, f_y, MR, WR)
     f_hy = bilateral.hmi_force_unchecked(0.04, HR, WR, 0.1, HH, WH, GH, GR, 0.0)
-    ell = step_placement.step_length_closed_loop_unchecked(
-        xi_r, xi_plus, HR, HH, 0.05, 0.07, 0.5
-    )
+    ell = step_placement.step_length_closed_loop_unchecked(xi_r, xi_plus, HR, HH, 0.05, 0.07, 0.5)
     return p_x, p_y, f_hx, f_s, f_hy, ell
 
 

@@ -1,9 +1,18 @@
-"""The ``telelocomotion`` command."""
+"""The ``telelocomotion`` command: run the paper's experiments, redraw figures, export logs.
+
+Every user error (unknown experiment or key, malformed TOML, unwritable folder, corrupt log)
+ends in a one-line ``error: ...`` and exit code 2, never a traceback.
+"""
 
 from __future__ import annotations
 
+import json
+import time
+from pathlib import Path
+
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from telelocomotion import HUMAN, TELLO, __version__
@@ -13,8 +22,15 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     help="Human whole-body dynamic telelocomotion of bipedal robots (ICRA 2023).",
+    pretty_exceptions_enable=False,
 )
 console = Console()
+err = Console(stderr=True)
+
+
+def _fail(message: str) -> None:
+    err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
 
 
 def _version(value: bool) -> None:
@@ -53,3 +69,181 @@ def params() -> None:
     console.print(table)
     push = scale(30.0, Quantity.FORCE, frm=TELLO, to=HUMAN)
     console.print(f"A 30 N push on {TELLO.name} is {push:.1f} N on the {HUMAN.name} pilot.")
+
+
+@app.command()
+def run(
+    experiment: str = typer.Argument(..., help="step-in-place, walk, push or all"),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default: runs/<new>)"),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of the pilot (default 0)"),
+    config: Path | None = typer.Option(None, "--config", help="TOML file of overrides"),
+    no_figures: bool = typer.Option(False, "--no-figures", help="Skip the figures"),
+    no_haptics: bool = typer.Option(False, "--no-haptics", help="No force to the pilot"),
+    pilot: str = typer.Option(
+        "synthetic", "--pilot", help="synthetic, sampled, prescribed, or a .csv/.mcap log"
+    ),
+) -> None:
+    """Run the paper's experiments in simulation and write metrics, logs and figures."""
+    from telelocomotion.config import ConfigError, load_toml
+    from telelocomotion.experiments import (
+        EXPERIMENTS,
+        PilotChoice,
+        run_experiment,
+        validate_config,
+    )
+    from telelocomotion.logs import LogError
+
+    names = list(EXPERIMENTS) if experiment == "all" else [experiment]
+    try:
+        if experiment != "all" and experiment not in EXPERIMENTS:
+            raise ConfigError(
+                f"unknown experiment {experiment!r} (choose from {', '.join(EXPERIMENTS)}, all)"
+            )
+        cfg = load_toml(config) if config is not None else {}
+        if seed is None:
+            seed = cfg.get("seed", 0)
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise ConfigError(f"seed must be an integer, got {seed!r}")
+        cfg.pop("seed", None)
+        choice = PilotChoice.parse(pilot)
+        for name in names:
+            validate_config(name, cfg)
+        out_dir = out or Path("runs") / time.strftime(f"%Y%m%d-%H%M%S-{experiment}-s{seed}")
+        results = []
+        for name in names:
+            with Progress(
+                TextColumn(f"[bold]{name:<14}"),
+                BarColumn(),
+                TextColumn("{task.completed:>5.1f}/{task.total:.1f} s simulated"),
+                TimeElapsedColumn(),
+                console=console,
+                transient=False,
+            ) as bar:
+                from telelocomotion.experiments import experiment_settings
+
+                total = experiment_settings(name, cfg.get("experiment")).duration_s
+                task = bar.add_task(name, total=total)
+                result = run_experiment(
+                    name,
+                    out_dir,
+                    seed=seed,
+                    config=cfg,
+                    figures=not no_figures,
+                    haptics=not no_haptics,
+                    pilot=choice,
+                    progress=lambda t, task=task: bar.update(task, completed=t),
+                )
+                bar.update(task, completed=total)
+            results.append(result)
+            if result.interrupted:
+                err.print(
+                    f"interrupted: the log up to {result.metrics['duration_s']:.2f} s is kept"
+                )
+                break
+    except (ConfigError, LogError) as e:
+        _fail(str(e))
+    except ValueError as e:
+        _fail(f"bad parameter: {e}")
+    except OSError as e:
+        _fail(f"{e.filename or ''}: {e.strerror or e}")
+    _comparison_table(results)
+    console.print(f"outputs in [bold]{out_dir}[/]: metrics.json, *.mcap" +
+                  ("" if no_figures else ", figures (PNG, PDF)"))  # fmt: skip
+
+
+def _comparison_table(results) -> None:
+    from telelocomotion.experiments import PAPER
+
+    table = Table(title="This run against the paper (section resultsexp)")
+    for col in ("experiment", "metric", "paper", "this run"):
+        table.add_column(col, justify="left" if col in ("experiment", "metric") else "right")
+    rows = {
+        "step-in-place": ["duration_s", "robot_steps", "rms_velocity_mps", "dcm_sync_rmse", "fell"],
+        "walk": ["distance_m", "robot_steps", "top_speed_mps", "final_speed_mps",
+                 "step_time_error_mean_ms", "step_time_error_sd_ms", "fell"],
+        "push": ["hmi_force_peak_n", "resync_step", "robot_steps", "fell"],
+    }  # fmt: skip
+    for r in results:
+        for key in rows[r.name]:
+            paper = PAPER[r.name].get(key, "")
+            table.add_row(r.name, key, _fmt(paper), _fmt(r.metrics.get(key)))
+    console.print(table)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if v == "":
+        return ""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.3f}"
+    return str(v)
+
+
+@app.command()
+def plot(
+    log: Path = typer.Argument(..., help="An MCAP log written by `telelocomotion run`"),
+    out: Path | None = typer.Option(None, "--out", help="Folder for the figures (default: beside)"),
+) -> None:
+    """Redraw an experiment's figure from its log alone."""
+    from telelocomotion.logs import LogError, read_log
+
+    try:
+        data = read_log(log)
+        meta = data.metadata
+        experiment = meta.get("experiment")
+        if experiment is None:
+            raise LogError(f"{log} has no experiment in its metadata")
+        from telelocomotion.experiments import METRIC_NAME
+        from telelocomotion.figures import save_figures
+
+        push = None
+        pushes = meta.get("pushes") or []
+        if pushes:
+            push = (pushes[0]["start_s"], pushes[0]["start_s"] + pushes[0]["duration_s"])
+        paths = save_figures(
+            data.columns, meta, METRIC_NAME.get(experiment, experiment), out or log.parent, push
+        )
+    except LogError as e:
+        _fail(str(e))
+    except (ValueError, KeyError, TypeError) as e:
+        _fail(f"cannot plot {log}: {e}")
+    except OSError as e:
+        _fail(f"{e.filename or log}: {e.strerror or e}")
+    if not data.complete:
+        err.print(f"warning: {log} is truncated; plotted the {len(data.columns['t_s'])} ticks read")
+    for p in paths:
+        console.print(str(p))
+
+
+@app.command()
+def export(
+    log: Path = typer.Argument(..., help="An MCAP log"),
+    format: str = typer.Option("csv", "--format", help="csv or parquet"),
+    out: Path | None = typer.Option(None, "--out", help="Output file (default: beside the log)"),
+) -> None:
+    """Turn a log into a table (CSV or Parquet) for pandas."""
+    from telelocomotion.logs import LogError
+    from telelocomotion.logs import export as export_log
+
+    try:
+        if format not in ("csv", "parquet"):
+            raise LogError(f"--format must be csv or parquet, got {format!r}")
+        path = export_log(log, out or log.with_suffix(f".{format}"), format)
+    except LogError as e:
+        _fail(str(e))
+    except OSError as e:
+        _fail(f"{e.filename or log}: {e.strerror or e}")
+    console.print(str(path))
+
+
+@app.command()
+def metrics(path: Path = typer.Argument(..., help="A metrics.json")) -> None:
+    """Pretty-print a metrics file."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        _fail(f"cannot read {path}: {e}")
+    console.print_json(data=data)
