@@ -1,0 +1,157 @@
+"""The command line: outputs, the log round trip, and every error path as a one-line error."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from telelocomotion.channels import NAMES
+from telelocomotion.cli import app
+from telelocomotion.logs import McapSink, read_log
+from telelocomotion.prescribed import PrescribedPilot
+from telelocomotion.runner import Simulation
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def walk_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("walk")
+    res = invoke("run", "walk", "--pilot", "prescribed", "--no-figures", "--out", out)
+    assert res.exit_code == 0, res.output
+    return out, res
+
+
+def test_run_writes_metrics_and_a_log_the_official_reader_opens(walk_run):
+    out, res = walk_run
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("experiment", "seed", "duration_s", "fell", "robot_steps", "distance_m",
+                "top_speed_mps", "rms_velocity_mps", "final_speed_mps", "hmi_force_peak_n",
+                "dcm_sync_rmse", "step_time_error_mean_ms", "step_time_error_sd_ms",
+                "versions", "parameters"):  # fmt: skip
+        assert key in metrics, key
+    assert metrics["experiment"] == "walk" and metrics["fell"] is False
+    assert metrics["distance_m"] > 0.3 and metrics["final_speed_mps"] < 0.01
+    assert "paper" in res.output  # the comparison table
+    # The official mcap reader, with no project code: schema, JSON messages, metadata.
+    from mcap.reader import make_reader
+
+    with open(out / "walking.mcap", "rb") as f:
+        reader = make_reader(f)
+        ticks = [json.loads(m.data) for _, ch, m in reader.iter_messages()
+                 if ch.topic == "/telelocomotion/tick"]  # fmt: skip
+    assert len(ticks) == round(metrics["duration_s"] * 1000) + 1
+    x = np.array([t["robot"]["com_x_m"] for t in ticks])
+    assert x[-1] - x[0] == pytest.approx(metrics["distance_m"], abs=1e-9)
+
+
+def test_export_csv_round_trips(walk_run, tmp_path):
+    out, _ = walk_run
+    res = invoke("export", out / "walking.mcap", "--format", "csv", "--out", tmp_path / "w.csv")
+    assert res.exit_code == 0, res.output
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "w.csv")
+    log = read_log(out / "walking.mcap")
+    assert list(df.columns) == list(NAMES)
+    assert np.array_equal(df["robot.com_x_m"].to_numpy(), log.columns["robot.com_x_m"])
+
+
+def test_plot_redraws_from_the_log_alone(walk_run, tmp_path):
+    out, _ = walk_run
+    res = invoke("plot", out / "walking.mcap", "--out", tmp_path)
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "walking.png").stat().st_size > 10_000
+    assert (tmp_path / "walking.pdf").exists()
+
+
+def _one_line_error(res, *words):
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.strip().splitlines() if ln.strip()]
+    assert lines[-1].startswith("error:"), res.output
+    assert "Traceback" not in res.output
+    for w in words:
+        assert w in res.output, (w, res.output)
+
+
+def test_unknown_experiment(tmp_path):
+    _one_line_error(invoke("run", "jump", "--out", tmp_path), "unknown experiment", "jump")
+
+
+def test_malformed_toml(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[controller\nkx_per_weight = ")
+    _one_line_error(invoke("run", "walk", "--config", cfg, "--out", tmp_path), "not valid TOML")
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ("[controller]\nkx = 3\n", ["unknown key controller.kx"]),
+        ("[controller]\nkx_per_weight = -3\n", ["kx_per_weight"]),
+        ("[controller]\nkx_per_weight = 'big'\n", ["controller.kx_per_weight", "number"]),
+        ("[experiment]\nwalk_lean_m = 2.0\n", ["walk_lean_m"]),
+        ("[experiment]\ndt_s = 0.1\n", ["dt_s"]),
+        ("[rocket]\nthrust = 1\n", ["unknown key rocket"]),
+        ("seed = 'x'\n", ["seed"]),
+        ("[controller.gait]\ndown_height_m = 0.01\n", ["hysteresis"]),
+    ],
+)
+def test_bad_config_values_are_named(tmp_path, text, words):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    _one_line_error(invoke("run", "walk", "--config", cfg, "--out", tmp_path / "o"), *words)
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    _one_line_error(invoke("run", "walk", "--pilot", "prescribed", "--out", blocker / "sub"),
+                    "not writable")  # fmt: skip
+
+
+@pytest.mark.parametrize("command", ["plot", "export"])
+def test_corrupt_or_truncated_logs(walk_run, tmp_path, command):
+    out, _ = walk_run
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"\x00\x01 not an mcap file" * 100)
+    _one_line_error(invoke(command, garbage), "garbage.mcap")
+    missing = tmp_path / "missing.mcap"
+    _one_line_error(invoke(command, missing))
+    # A truncated log still gives what it holds (plot warns), never a traceback.
+    data = (out / "walking.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    res = invoke(command, cut, "--out", tmp_path / ("cut.csv" if command == "export" else "f"))
+    assert res.exit_code == 0 and "Traceback" not in res.output, res.output
+
+
+def test_unknown_export_format(walk_run):
+    out, _ = walk_run
+    _one_line_error(invoke("export", out / "walking.mcap", "--format", "xlsx"), "xlsx")
+
+
+def test_a_bad_pilot_choice(tmp_path):
+    _one_line_error(invoke("run", "walk", "--pilot", "robot", "--out", tmp_path), "--pilot")
+    _one_line_error(invoke("run", "walk", "--pilot", tmp_path / "none.csv", "--out", tmp_path),
+                    "not found")  # fmt: skip
+
+
+def test_an_interrupted_run_leaves_a_readable_log(tmp_path):
+    class Interrupting(PrescribedPilot):
+        def advance(self, dt_s, haptic, disturbance_n=(0.0, 0.0)):
+            if self.t > 2.5:
+                raise KeyboardInterrupt
+            return super().advance(dt_s, haptic, disturbance_n)
+
+    path = tmp_path / "run.mcap"
+    summary = Simulation(Interrupting(), sink=McapSink(path)).run(10.0)
+    assert summary.interrupted
+    log = read_log(path)
+    assert log.complete and len(log.columns["t_s"]) == summary.ticks + 1
+    assert log.metadata["pilot"]["kind"] == "prescribed"
