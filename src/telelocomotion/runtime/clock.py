@@ -204,6 +204,11 @@ class RealtimeClock:
         self._max_lateness_ns = 0
         self._max_compute_ns = 0
 
+    @property
+    def t0_ns(self) -> int | None:
+        """The grid's anchor (set by :meth:`start`; None before)."""
+        return self._t0_ns
+
     def now_s(self) -> float:
         """Monotonic time, s: the one clock reading for the runtime outside the tick times."""
         return self.source.now_ns() * 1e-9
