@@ -262,12 +262,14 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
     age = math.inf if last is None or not _finite(last) else t - float(last)
     if not (0.0 <= age <= limits.watchdog_timeout_s):
         active.add(Cause.WATCHDOG)
-        details[Cause.WATCHDOG] = "no measurement" if last is None else f"age {age!r} s"
+        if Cause.WATCHDOG not in state.active:
+            details[Cause.WATCHDOG] = "no measurement" if last is None else f"age {age!r} s"
     load = inputs.plates_force_n
     min_load = limits.min_load_fraction * limits.pilot_weight_n
     if not (_finite(load) and float(load) >= min_load):
         active.add(Cause.PILOT_OFF_PLATES)
-        details[Cause.PILOT_OFF_PLATES] = f"plates {load!r} N < {min_load:.1f} N"
+        if Cause.PILOT_OFF_PLATES not in state.active:
+            details[Cause.PILOT_OFF_PLATES] = f"plates {load!r} N < {min_load:.1f} N"
     fault = Cause.WATCHDOG in active or Cause.PILOT_OFF_PLATES in active
 
     # --- Gain ramp --------------------------------------------------------------------------
@@ -285,7 +287,8 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
         raw = (math.nan, math.nan, math.nan)
     if not all(_finite(v) for v in raw):
         active.add(Cause.NON_FINITE_COMMAND)
-        details[Cause.NON_FINITE_COMMAND] = repr(cmd)
+        if Cause.NON_FINITE_COMMAND not in state.active:
+            details[Cause.NON_FINITE_COMMAND] = repr(cmd)
         raw = (0.0, 0.0, 0.0)
     bx, sx, by = (float(v) for v in raw)
     cbx = _clip(bx, limits.max_fx_bilateral_n)
@@ -297,7 +300,8 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
         cbx, csx = cbx * k, csx * k
     if (cbx, csx, cby) != (bx, sx, by):
         active.add(Cause.MAGNITUDE_LIMIT)
-        details[Cause.MAGNITUDE_LIMIT] = f"({bx:.6g}, {sx:.6g}, {by:.6g}) N"
+        if Cause.MAGNITUDE_LIMIT not in state.active:
+            details[Cause.MAGNITUDE_LIMIT] = f"({bx:.6g}, {sx:.6g}, {by:.6g}) N"
     target = (0.0, 0.0, 0.0) if fault else (cbx * gain, csx * gain, cby * gain)
 
     # --- Slew limiting --------------------------------------------------------------------------
@@ -317,10 +321,11 @@ def safety_step(state: SafetyState, limits: SafetyLimits, inputs: SafetyInputs) 
     hi = min(limits.max_fx_n, ptot + slew_tot)
     tot = ptot + dbx + dsx
     fitted = False
-    if tot > hi:
+    eps = 1e-12 * (1.0 + limits.max_fx_n)  # rounding noise is left to the final projection
+    if tot > hi + eps:
         dbx, dsx = _pull_back(dbx, dsx, tot - hi)
         fitted = True
-    elif tot < lo:
+    elif tot < lo - eps:
         nbx, nsx = _pull_back(-dbx, -dsx, lo - tot)
         dbx, dsx = -nbx, -nsx
         fitted = True
