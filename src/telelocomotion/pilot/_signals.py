@@ -55,6 +55,15 @@ class GaussianBlock:
         self._block: list[float] = []
         self._i = 0
 
+    def take(self, n: int) -> list[float]:
+        """The next ``n`` numbers of the stream (same stream as ``n`` calls of :meth:`next`)."""
+        i = self._i
+        j = i + n
+        if j <= len(self._block):
+            self._i = j
+            return self._block[i:j]
+        return [self.next() for _ in range(n)]
+
     def next(self) -> float:
         i = self._i
         if i >= len(self._block):

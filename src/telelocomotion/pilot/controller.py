@@ -11,12 +11,17 @@ Layers, each in terms of the XcoM ``xi = c + cdot/omega`` (Hof 2008; the DCM of 
    ``xi_dot = omega (xi - q)``, ``q = p - F/(m omega^2)``, run exactly over the predicted
    window from the delayed sample with its own CoP (efference copy) and the torso force as far
    as it has felt it (tactile delay; the last felt value is held beyond). The unpredicted rest
-   of the delay stays in the loop.
-2. **Ankle strategy** (CoP feedback on the XcoM): ``p = c* + k (xi_hat - c*) + F/(m omega^2)``
+   of the delay stays in the loop. An observer running the same law in real time smooths the
+   noisy prediction (``estimate_filter_s``).
+2. **Ankle strategy** (CoP feedback on the XcoM, DCM tracking of the intended posture):
+   ``p = c* - cdot*/omega + k (xi_hat - c*) + F/(m omega^2)``
    through a first-order neuromuscular lag, clipped by the body to the weight-bearing feet.
    ``c*`` is the posture set-point: feet midpoint plus the intended lean, shifted by the haptic
-   style ``follow * F / (m omega^2 (k - 1))``. So the pilot cancels ``1 - follow`` of the torso
-   force and lets the rest move it (follow = 1 yields fully, follow < 0 leans into the force).
+   style ``follow * Fbar / (m omega^2 (k - 1))`` where ``Fbar`` is the sustained (low-passed,
+   ``yield_time_s``) torso force; the CoP cancels ``Fbar`` and ``1 - follow`` of the transient
+   rest. In steady state the pilot so yields ``follow`` of a sustained force by leaning with it
+   (follow = 1 yields fully, 0 holds its posture, < 0 leans into the force); of a short push it
+   cancels ``1 - follow`` and lets the rest move it, to be caught by the stepping layer.
    Sideways under a stance foot the CoP tracks the planned XcoM with at most
    ``lateral_authority_m`` (Hof et al. 2010: about 2 cm).
 3. **Foot placement** (Hof 2008), re-planned every tick until ``commit_time_s`` before contact:
@@ -54,6 +59,12 @@ PHASE_NAMES = ("stand", "init", "transfer", "swing")
 _STAGGER_TOL_M = 0.05
 """A standing pilot closes its stance with another step when its feet are this far apart
 fore-aft after a reactive step (assumption)."""
+
+
+_HASTEN_S = 0.08
+"""A swing cut short lands this soon (assumption: a quick foot-down, about a third of a swing)."""
+_MIN_SWING_S = 0.12
+"""Shortest swing, lift to touch-down (assumption)."""
 
 
 def predict_dcm(
@@ -121,7 +132,9 @@ class BalanceController:
         self.p = p
         self.b = body
         self.cursor = IntentCursor(script)
-        self._g = GaussianBlock(rng).next
+        gb = GaussianBlock(rng)
+        self._g = gb.next
+        self._take = gb.take
         w = body.omega
         self.w = w
         self.mw2 = body.mass * w * w
@@ -163,6 +176,11 @@ class BalanceController:
         self.xi_hat_x = body.x
         self.xi_hat_y = body.y
         self.lean_star = 0.0
+        self._lean_prev = 0.0
+        self.fbar_x = 0.0
+        self.fbar_y = 0.0
+        self._piv_x = 0.0
+        self._piv_y = 0.0
 
     # ---- configuration (per tick length) ----------------------------------------------------
     def _configure(self, dt: float) -> None:
@@ -187,11 +205,17 @@ class BalanceController:
         self._e_pred = e**n_pred
         self._one_minus_e = 1.0 - e
         self._ou_a, self._ou_b = ou_coefficients(dt, p.noise_correlation_s)
+        self._yield_a = 1.0 - math.exp(-dt / p.yield_time_s)
+        self._e1 = math.exp(self.w * dt)
+        tf = p.estimate_filter_s
+        self._af = 1.0 if tf <= 0.0 else 1.0 - math.exp(-dt / tf)
         lag = p.neuromuscular_lag_s
         self._lag_a = 1.0 if lag <= 0.0 else 1.0 - math.exp(-dt / lag)
 
     # ---- the tick --------------------------------------------------------------------------
-    def tick(self, dt: float, force_x_n: float, force_y_n: float) -> tuple[Support, float, float, float]:
+    def tick(
+        self, dt: float, force_x_n: float, force_y_n: float
+    ) -> tuple[Support, float, float, float]:
         """One tick of control; returns ``(support, load_left, cop_x_m, cop_y_offset_m)`` for the
         body and moves the swing foot. ``force_*_n`` is the torso force the pilot will feel."""
         if dt != self._dt:
@@ -207,10 +231,19 @@ class BalanceController:
         sx, svx, sy, svy = self._sens.push((b.x, b.vx, b.y, b.vy))
         a = self._ou_a
         bb = self._ou_b
-        for i in range(8):
-            nz[i] = a * nz[i] + bb * g()
-        xdx = sx + p.sensory_noise_pos_m * nz[0] + (svx + p.sensory_noise_vel_mps * nz[1]) / w
-        xdy = sy + p.sensory_noise_pos_m * nz[2] + (svy + p.sensory_noise_vel_mps * nz[3]) / w
+        e0, e1_, e2, e3, e4, e5, e6, e7 = self._take(8)
+        nz[0] = n0 = a * nz[0] + bb * e0
+        nz[1] = n1 = a * nz[1] + bb * e1_
+        nz[2] = n2 = a * nz[2] + bb * e2
+        nz[3] = n3 = a * nz[3] + bb * e3
+        nz[4] = a * nz[4] + bb * e4
+        nz[5] = a * nz[5] + bb * e5
+        nz[6] = a * nz[6] + bb * e6
+        nz[7] = a * nz[7] + bb * e7
+        sp_ = p.sensory_noise_pos_m
+        sv_ = p.sensory_noise_vel_mps
+        xdx = sx + sp_ * n0 + (svx + sv_ * n1) / w
+        xdy = sy + sp_ * n2 + (svy + sv_ * n3) / w
         fhx, fhy = self._tact.push((force_x_n, force_y_n))
         n_pred = self._n_pred
         if n_pred > 0:
@@ -223,6 +256,16 @@ class BalanceController:
         else:
             xhx = xdx
             xhy = xdy
+        # perceptual integration: an observer that runs the DCM law on its own CoP and the felt
+        # force and pulls toward the (noisy) prediction with time constant estimate_filter_s
+        e1 = self._e1
+        af = self._af
+        qx = b.cop_x - fhx / mw2
+        qy = b.cop_y - fhy / mw2
+        xfx = qx + (self.xi_hat_x - qx) * e1
+        xfy = qy + (self.xi_hat_y - qy) * e1
+        xhx = xfx + af * (xhx - xfx)
+        xhy = xfy + af * (xhy - xfy)
         self.xi_hat_x = xhx
         self.xi_hat_y = xhy
 
@@ -232,17 +275,26 @@ class BalanceController:
         lean = cur.lean_x_m
         ml = p.max_lean_m
         lean = ml if lean > ml else (-ml if lean < -ml else lean)
+        lean_rate = (lean - self._lean_prev) / dt
+        self._lean_prev = lean
         fol = self.follow
         kx = self.kx
         ky = self.ky
-        lean_star = lean + fol * fhx / (mw2 * (kx - 1.0))
+        # haptic style: the sustained (slowly filtered) part of the felt force shifts the
+        # posture set-point by follow F / (m w^2 (k - 1)); the CoP cancels the rest of it and
+        # (1 - follow) of the transient part; the remaining transient moves the body
+        ay = self._yield_a
+        fbx = self.fbar_x = self.fbar_x + ay * (fhx - self.fbar_x)
+        fby = self.fbar_y = self.fbar_y + ay * (fhy - self.fbar_y)
+        lean_star = lean + fol * fbx / (mw2 * (kx - 1.0))
         self.lean_star = lean_star
-        comp_x = fhx / mw2
-        comp_y = fhy / mw2
+        comp_x = ((1.0 - fol) * fhx + fol * fbx) / mw2
+        comp_y = ((1.0 - fol) * fhy + fol * fby) / mw2
+        # the internal model expects only the sustained force to last (pushes are transient)
+        self._piv_x = fbx / mw2
+        self._piv_y = fby / mw2
         fx = b.foot_x
         fy = b.foot_y
-        base_x = 0.5 * (fx[0] + fx[1])
-        mid_y = 0.5 * (fy[0] + fy[1])
 
         # -- gait state machine ---------------------------------------------------------------
         if self.phase_t >= self.phase_dur - 1e-9:
@@ -250,19 +302,29 @@ class BalanceController:
         elif self.phase == STAND:
             self._maybe_start(xhx, xhy, lean_star, comp_x, comp_y)
         phase = self.phase
+        # base of the posture: the feet midpoint; once a step is planned, where the swing foot
+        # is going (the pilot balances toward the stance it is about to have, so a push carried
+        # by the XcoM is carried into the step, Hof 2008)
+        if phase == SWING or (phase == TRANSFER and self.lam1 != 0.5):
+            base_x = self.tgt_x
+        else:
+            base_x = 0.5 * (fx[0] + fx[1])
+        mid_y = 0.5 * (fy[0] + fy[1])
 
         # -- sagittal ankle strategy (all phases) ---------------------------------------------
         # posture set-point; the home term leans the pilot gently back toward its spot on the
         # plates (the placement rule then walks the feet after it)
         cstar = base_x + lean_star - p.home_gain * (base_x - self.home_x)
-        fb = kx * (xhx - cstar) + comp_x
+        # DCM tracking: feedforward of the intended lean's rate, so a deliberate lean moves the
+        # CoM (CoP first goes back) rather than the feet
+        fb = kx * (xhx - cstar) + comp_x - lean_rate / w
         px_cmd = cstar + fb * (1.0 + p.motor_noise_rel * nz[4]) + p.motor_noise_abs_m * nz[5]
         self.lag_px += self._lag_a * (px_cmd - self.lag_px)
 
         # -- frontal ------------------------------------------------------------------------
         auth = p.lateral_authority_m
         if phase == STAND:
-            ystar = mid_y + fol * fhy / (mw2 * (ky - 1.0))
+            ystar = mid_y + fol * fby / (mw2 * (ky - 1.0))
             off = ystar - mid_y + ky * (xhy - ystar) + comp_y
         elif phase == SWING:
             xi_nom = fy[self.stance] + self.r_nom * math.exp(w * self.phase_t)
@@ -295,8 +357,13 @@ class BalanceController:
                 off_local = self.lag_off
                 if self.lam1 != 0.5:
                     self._plan(
-                        xhx, xhy, lean_star, comp_x, comp_y,
-                        self.phase_dur - t_ph + self.t_ss, self.phase_dur - t_ph,
+                        xhx,
+                        xhy,
+                        lean_star,
+                        comp_x,
+                        comp_y,
+                        self.phase_dur - t_ph + self.t_ss,
+                        self.phase_dur - t_ph,
                     )
             self.lam = lam
         self.phase_t = t_ph + dt
@@ -329,6 +396,8 @@ class BalanceController:
         self.lam1 = lam1
         if lam1 != 0.5:
             self.committed = False
+            self.tgt_x = self.b.foot_x[1 - stance]
+            self.tgt_y = self.b.foot_y[1 - stance]
 
     def _maybe_start(self, xhx: float, xhy: float, lean_star: float, cx: float, cy: float) -> None:
         """In STAND: begin stepping if the script asks, or a reactive step if balance asks."""
@@ -354,8 +423,9 @@ class BalanceController:
         if abs(ex) <= th and abs(ey) <= th:
             return
         self.reactive = True
+        # stand on the foot nearest the XcoM (it already bears the weight), step with the other
         if abs(ey) > th and abs(ey) >= abs(ex):
-            stance = RIGHT if ey > 0.0 else LEFT  # step with the foot toward the fall
+            stance = LEFT if abs(xhy - fy[LEFT]) <= abs(xhy - fy[RIGHT]) else RIGHT
         else:
             stance = LEFT if self.lam >= 0.5 else RIGHT
         self._begin_init(stance, 0.25 * p.initiation_s, xhy, cy)
@@ -370,7 +440,7 @@ class BalanceController:
         ys = fy[stance]
         sgn = 1.0 if stance == LEFT else -1.0
         width = max(abs(fy[LEFT] - fy[RIGHT]), self.min_width)
-        c = lateral_offset_m(width, w, self.t_ss, self.t_ds)
+        c = max(lateral_offset_m(width, w, self.t_ss, self.t_ds), p.lateral_margin_m)
         r = -sgn * c
         ea = math.exp(w * dur)
         ed = math.exp(w * self.t_ds)
@@ -386,6 +456,8 @@ class BalanceController:
         self.phase_dur = dur
         self.stance = stance
         self.committed = False
+        self.tgt_x = b.foot_x[1 - stance]
+        self.tgt_y = b.foot_y[1 - stance]
 
     def _end_phase(self, xhx: float, xhy: float, lean_star: float, cx: float, cy: float) -> None:
         b = self.b
@@ -455,8 +527,14 @@ class BalanceController:
         return abs(ex) > th or abs(ey) > th
 
     def _plan(
-        self, xhx: float, xhy: float, lean_star: float, cx: float, cy: float,
-        t_rem: float, ramp_rem: float,
+        self,
+        xhx: float,
+        xhy: float,
+        lean_star: float,
+        cx: float,
+        cy: float,
+        t_rem: float,
+        ramp_rem: float,
     ) -> None:
         """Foot placement for the next touch-down, re-planned until the commit time."""
         if self.committed:
@@ -470,28 +548,28 @@ class BalanceController:
         ys = b.foot_y[st]
         # -- fore-aft: XcoM at touch-down under the ankle strategy (closed loop while the CoP
         # can follow its law, open loop at the saturated CoP once it cannot)
-        base = 0.5 * (xs + b.foot_x[sw])
+        base = self.tgt_x
         cstar = base + lean_star - p.home_gain * (base - self.home_x)
         kx = self.kx
-        p_need = cstar + kx * (xhx - cstar) + cx
+        p_need = cstar + kx * (xhx - cstar) + self._piv_x
         lo = xs - b.half_l
         hi = xs + b.half_l
         if lo <= p_need <= hi:
             xi_td = cstar + (xhx - cstar) * math.exp(-w * (kx - 1.0) * t_rem)
         else:
-            q = (hi if p_need > hi else lo) - cx
+            q = (hi if p_need > hi else lo) - self._piv_x
             xi_td = q + (xhx - q) * math.exp(w * t_rem)
         tx = xi_td - lean_star
         # -- sideways: XcoM at touch-down, then the width that leaves it c inside the new foot
-        q_end = ys + self.lag_off - cy
+        q_end = ys + self.lag_off - self._piv_y
         if ramp_rem > 0.0:
-            xi0 = predict_dcm(xhy, b.cop_y - cy, q_end, ramp_rem, t_rem - ramp_rem, w)
+            xi0 = predict_dcm(xhy, b.cop_y - self._piv_y, q_end, ramp_rem, t_rem - ramp_rem, w)
         else:
             xi0 = predict_dcm(xhy, q_end, q_end, 0.0, t_rem, w)
         sgn = 1.0 if sw == LEFT else -1.0
         t_ss = p.single_support_s
         t_ds = p.double_support_s
-        c = lateral_offset_m(p.step_width_m, w, t_ss, t_ds)
+        c = max(lateral_offset_m(p.step_width_m, w, t_ss, t_ds), p.lateral_margin_m)
         r = -sgn * c
         wd = w * t_ds
         ed = math.exp(wd)
@@ -500,6 +578,8 @@ class BalanceController:
         ty = ys + delta
         ty += p.home_gain * (ty - (self.home_y + sgn * 0.5 * p.step_width_m))
         if sgn * (ty - ys) < self.min_width:
+            # the XcoM is heading out over the stance foot: no crossover step; put the swing
+            # foot down beside it early, and let the next step (with the other foot) catch it
             ty = ys + sgn * self.min_width
         # -- reach
         dx = tx - xs
@@ -514,6 +594,15 @@ class BalanceController:
         self.r_pending = r
         if t_rem <= p.commit_time_s:
             self._commit()
+
+    def _hasten(self, t_rem: float) -> None:
+        """Shorten the current swing to land within ``_HASTEN_S`` (not before ``_MIN_SWING_S``)."""
+        if t_rem <= _HASTEN_S:
+            return
+        t_ss = max(_MIN_SWING_S, self.phase_t + _HASTEN_S)
+        if t_ss < self.t_ss:
+            self.t_ss = t_ss
+            self.phase_dur = t_ss
 
     def _commit(self) -> None:
         """Freeze the target, with this step's placement noise."""

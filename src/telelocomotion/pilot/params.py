@@ -111,6 +111,9 @@ class PilotParams:
         ankle_gain_y: frontal ankle gain ``k`` on the XcoM. Page: 1.1 to 2.5.
         lateral_authority_m: how far the CoP may move sideways under the stance foot. Page:
             about 2 cm (Hof et al. 2010).
+        lateral_margin_m: the pilot plans its XcoM at least this far inside the new stance
+            foot when single support begins, wider than the P2 orbit asks if need be (a safety
+            margin against its own delay; assumption). At slow cadences it widens the steps.
         trigger_fraction: a standing pilot steps once its XcoM leaves this fraction of the
             base of support. Page: 0.6 to 1.1 (Mille et al.).
         motor_noise_rel: CoP command noise, fraction of the feedback command. Page: 5-15 %.
@@ -119,9 +122,13 @@ class PilotParams:
         sensory_noise_vel_mps: noise of the sensed CoM velocity. Page: 1 to 3 cm/s.
         noise_correlation_s: correlation time of the sensory and motor noise (band-limited
             physiological noise; an assumption, not from the page).
+        estimate_filter_s: time constant of the observer that smooths the pilot's XcoM estimate
+            (perceptual integration; must stay below ``1/omega``; assumption). 0 disables it.
         follow: haptic style, from resisting (-0.5) to yielding (1). Page: Wang & Ramos 2022.
             The pilot cancels ``(1 - follow)`` of the sensed torso force with its CoP and lets
             its posture set-point yield by ``follow F / (m omega^2 (k - 1))``.
+        yield_time_s: time constant of the low-pass that tells a sustained torso force (to
+            which the pilot's posture yields) from a transient one (assumption).
         home_gain: per-step pull of foot placement toward the pilot's home spot on the force
             plates (an HMI pilot stays on the plates; assumption).
         reach_m: longest recoverable step from the stance foot; the pilot has fallen when its
@@ -140,7 +147,7 @@ class PilotParams:
     placement_sd_x_m: float = 0.010
     swing_height_m: float = 0.04
     sensory_delay_s: float = 0.15
-    prediction_fraction: float = 0.5
+    prediction_fraction: float = 0.8
     tactile_delay_s: float = 0.10
     neuromuscular_lag_s: float = 0.05
     commit_time_s: float = 0.15
@@ -148,13 +155,16 @@ class PilotParams:
     ankle_gain_x: float = 1.5
     ankle_gain_y: float = 1.5
     lateral_authority_m: float = 0.02
+    lateral_margin_m: float = 0.03
     trigger_fraction: float = 0.8
     motor_noise_rel: float = 0.05
     motor_noise_abs_m: float = 0.001
     sensory_noise_pos_m: float = 0.002
     sensory_noise_vel_mps: float = 0.01
     noise_correlation_s: float = 0.02
+    estimate_filter_s: float = 0.05
     follow: float = 0.5
+    yield_time_s: float = 3.0
     home_gain: float = 0.1
     reach_m: float = 0.60
     max_lean_m: float = 0.25
@@ -174,6 +184,7 @@ class PilotParams:
             "swing_height_m",
             "noise_correlation_s",
             "initiation_s",
+            "yield_time_s",
             "reach_m",
         ):
             positive(f"PilotParams.{name}", getattr(self, name))
@@ -186,10 +197,12 @@ class PilotParams:
             "neuromuscular_lag_s",
             "commit_time_s",
             "lateral_authority_m",
+            "lateral_margin_m",
             "motor_noise_rel",
             "motor_noise_abs_m",
             "sensory_noise_pos_m",
             "sensory_noise_vel_mps",
+            "estimate_filter_s",
             "max_lean_m",
         ):
             nonnegative(f"PilotParams.{name}", getattr(self, name))
@@ -214,6 +227,11 @@ class PilotParams:
         if self.trigger_fraction <= 0.0:
             raise ValueError(
                 f"PilotParams.trigger_fraction must be > 0, got {self.trigger_fraction}"
+            )
+        if self.estimate_filter_s * self.body.omega >= 1.0:
+            raise ValueError(
+                f"PilotParams.estimate_filter_s must be below 1/omega = {1 / self.body.omega:.3f}"
+                f" s, got {self.estimate_filter_s}"
             )
         if not -1.0 <= self.follow <= 1.0:
             raise ValueError(f"PilotParams.follow must be in [-1, 1], got {self.follow}")

@@ -23,10 +23,11 @@ __all__ = ["HmiSensors"]
 class HmiSensors:
     """Turns a :class:`PilotBody` into :class:`InterfaceMeasurement` samples."""
 
-    __slots__ = ("_g", "_mocap", "_next_t", "_queue", "params")
+    __slots__ = ("_g", "_ideal", "_mocap", "_next_t", "_queue", "params")
 
     def __init__(self, params: SensorParams, rng: np.random.Generator) -> None:
         self.params = params
+        self._ideal = params.ideal
         self._g = GaussianBlock(rng).next
         self._queue: deque = deque()
         self._mocap: tuple | None = None
@@ -36,17 +37,19 @@ class HmiSensors:
         """The measurement at the body's current time."""
         b = body
         sp = self.params
-        if sp.ideal:
+        if self._ideal:
             return InterfaceMeasurement(
                 b.t,
                 b.x,
                 b.y,
                 b.vx,
                 b.vy,
-                FootMeasurement(b.foot_x[LEFT], b.foot_y[LEFT], b.foot_z[LEFT],
-                                b.load[LEFT] * b.weight),
-                FootMeasurement(b.foot_x[RIGHT], b.foot_y[RIGHT], b.foot_z[RIGHT],
-                                b.load[RIGHT] * b.weight),
+                FootMeasurement(
+                    b.foot_x[LEFT], b.foot_y[LEFT], b.foot_z[LEFT], b.load[LEFT] * b.weight
+                ),
+                FootMeasurement(
+                    b.foot_x[RIGHT], b.foot_y[RIGHT], b.foot_z[RIGHT], b.load[RIGHT] * b.weight
+                ),
                 b.cop_x,
                 b.cop_y,
             )
