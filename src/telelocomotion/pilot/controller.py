@@ -224,7 +224,6 @@ class BalanceController:
         b = self.b
         w = self.w
         mw2 = self.mw2
-        g = self._g
         nz = self._n
 
         # -- perception: delayed, noisy own CoM; delayed torso force; efference copy ---------
