@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -93,7 +94,7 @@ def test_every_step_has_a_double_support_in_which_the_cop_crosses(sixty_seconds)
     _, samples = sixty_seconds
     phases = []  # (start, end, cop_y at start, cop_y at end) of each double support
     start = None
-    for prev, m in zip(samples, samples[1:], strict=False):
+    for prev, m in itertools.pairwise(samples):
         both = m.left.force_n > 0.0 and m.right.force_n > 0.0
         was = prev.left.force_n > 0.0 and prev.right.force_n > 0.0
         if both and not was:

@@ -8,6 +8,7 @@ less: both are tested, over pushes at several gait phases.
 
 from __future__ import annotations
 
+import itertools
 import statistics
 
 import pytest
@@ -53,7 +54,7 @@ def test_standing_pilot_steps_forward_by_about_dv_over_omega(seed):
         assert first.t_s - t_push < 0.8
         assert first.x_m == pytest.approx(expect, rel=0.3)
         # recovered: standing again with the feet together and the CoM at rest
-        x, vx, _, _ = pilot.true_state
+        _x, vx, _, _ = pilot.true_state
         assert pilot.gait_phase == "stand"
         assert abs(vx) < 0.05
 
@@ -89,7 +90,7 @@ def test_stepping_pilot_takes_a_forward_step_and_recovers_within_two_steps(seed)
         # two steps after that the pilot steps in place again (drifting slowly home): each
         # landing within a few cm of the one before, and the CoM at rest at the end
         later = [e.x_m for e in tds[3:11]]
-        assert max(abs(b - a) for a, b in zip(later, later[1:], strict=False)) < 0.05
+        assert max(abs(b - a) for a, b in itertools.pairwise(later)) < 0.05
         settled.append(shifts[2])
         _, vx, _, _ = pilot.true_state
         assert abs(vx) < 0.1
