@@ -423,7 +423,10 @@ class TelelocomotionController:
             )
             s.step_length = ell
             pilot_swing = m.foot(stance.other)
-            swing_y = s.robot_mid_y + (pilot_swing.y_m - s.pilot_mid_y) * self._scale
+            # The robot's swing foot keeps the pilot's lateral placement relative to the stance
+            # foot, scaled by h_R/h_H (equations.md section 5); the stance foot anchors it.
+            pilot_offset = pilot_swing.y_m - m.foot(stance).y_m
+            swing_y = r.foot(stance).y_m + pilot_offset * self._scale
             swing_z = pilot_swing.height_m * self._scale
             target = s.stance_x + ell
             pilot_down = not s.pilot_lifted[stance.other]

@@ -76,9 +76,12 @@ class ExperimentSettings:
     """The pilot's intended cadence, s per step (the paper's pilot: 20 steps in about 6 s)."""
     stepping_s: float = 6.0
     """step-in-place and push: how long the pilot steps before standing still, s."""
-    walk_lean_m: float = 0.15
-    """walk: the forward lean the pilot holds to ask for a speed, m."""
-    walk_hold_steps: int = 12
+    walk_lean_m: float = 0.25
+    """walk: the forward lean the pilot intends, m (CoM ahead of its feet). The robot's speed
+    follows roughly 1.1 m/s per metre of the pilot's DCM (the reference P1 orbit at 0.23 s
+    single supports, scaled by sqrt(h_R/h_H)); the default pilot reaches about 0.2 m of its
+    0.25 m intent against the spring, which gives the paper's 0.25 to 0.4 m/s."""
+    walk_hold_steps: int = 16
     """walk: steps taken leaning."""
     walk_start_steps: int = 4
     walk_stop_steps: int = 8
@@ -105,7 +108,7 @@ class ExperimentSettings:
         positive("push_duration_s", self.push_duration_s)
 
 
-_DEFAULT_DURATION = {"step-in-place": 7.0, "walk": 12.0, "push": 8.0}
+_DEFAULT_DURATION = {"step-in-place": 7.0, "walk": 14.0, "push": 8.0}
 
 
 def experiment_settings(name: str, overrides: dict[str, Any] | None = None) -> ExperimentSettings:
