@@ -439,8 +439,7 @@ class PushSpec:
             or not all(math.isfinite(v) for v in value)
         ):
             raise ConfigError(
-                f"{where} must be [start_s, duration_s, fx_n, fy_n] (finite numbers), "
-                f"got {value!r}"
+                f"{where} must be [start_s, duration_s, fx_n, fy_n] (finite numbers), got {value!r}"
             )
         start, dur, fx, fy = (float(v) for v in value)
         if start < 0.0 or dur <= 0.0:
@@ -534,7 +533,9 @@ class EmulateHmiConfig:
         cfg.build_pilot()  # validate the pilot tables now, with the key named
         return cfg
 
-    def build_pilot(self, script: str | None = None, seed: int | None = None, pilot: str | None = None):
+    def build_pilot(
+        self, script: str | None = None, seed: int | None = None, pilot: str | None = None
+    ) -> Any:
         """The pilot block this configuration names (``script``/``seed``/``pilot`` override)."""
         script = self.script if script is None else script
         seed = self.seed if seed is None else seed
