@@ -183,6 +183,80 @@ def _fmt(v) -> str:
 
 
 @app.command()
+def study(
+    experiment: str = typer.Argument(..., help="step-in-place, walk, push or all"),
+    seeds: int = typer.Option(20, "--seeds", help="How many seeds (0 .. N-1)"),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default: runs/<new>)"),
+    config: Path | None = typer.Option(None, "--config", help="TOML file of overrides"),
+    no_haptics: bool = typer.Option(False, "--no-haptics", help="No force to the pilot"),
+    pilot: str = typer.Option("synthetic", "--pilot", help="synthetic, sampled or prescribed"),
+) -> None:
+    """Run an experiment over many seeds and summarise each metric as mean +- SD."""
+    from telelocomotion.config import ConfigError, load_toml
+    from telelocomotion.experiments import EXPERIMENTS, PilotChoice, run_study, validate_config
+
+    names = list(EXPERIMENTS) if experiment == "all" else [experiment]
+    try:
+        if experiment != "all" and experiment not in EXPERIMENTS:
+            raise ConfigError(
+                f"unknown experiment {experiment!r} (choose from {', '.join(EXPERIMENTS)}, all)"
+            )
+        if seeds < 1:
+            raise ConfigError(f"--seeds must be >= 1, got {seeds}")
+        cfg = load_toml(config) if config is not None else {}
+        cfg.pop("seed", None)
+        choice = PilotChoice.parse(pilot)
+        if choice.kind == "replay":
+            raise ConfigError("a study needs a synthetic pilot: a replayed log has no seed")
+        for name in names:
+            validate_config(name, cfg)
+        out_dir = out or Path("runs") / time.strftime(f"%Y%m%d-%H%M%S-study-{experiment}")
+        summaries = []
+        for name in names:
+            with Progress(
+                TextColumn(f"[bold]{name:<14}"), BarColumn(),
+                TextColumn("{task.completed}/{task.total} seeds"), TimeElapsedColumn(),
+                console=console,
+            ) as bar:  # fmt: skip
+                task = bar.add_task(name, total=seeds)
+                summaries.append(
+                    run_study(
+                        name,
+                        list(range(seeds)),
+                        out_dir / name,
+                        config=cfg,
+                        haptics=not no_haptics,
+                        pilot=choice,
+                        on_run=lambda _s, _m, task=task: bar.advance(task),
+                    )  # fmt: skip
+                )
+    except ConfigError as e:
+        _fail(str(e))
+    except ValueError as e:
+        _fail(f"bad parameter: {e}")
+    except OSError as e:
+        _fail(f"{e.filename or ''}: {e.strerror or e}")
+    from telelocomotion.experiments import PAPER
+
+    table = Table(title=f"{seeds} seeds: mean +- SD (min .. max)")
+    for col in ("experiment", "metric", "paper", "mean +- SD", "range"):
+        table.add_column(col, justify="left" if col in ("experiment", "metric") else "right")
+    for s in summaries:
+        table.add_row(s["experiment"], "falls", "0", f"{s['falls']}/{seeds}", "")
+        for key, m in s["metrics"].items():
+            if m["mean"] is None:
+                table.add_row(s["experiment"], key, _fmt(PAPER[s["experiment"]].get(key, "")),
+                              "-", f"missing {m['missing']}")  # fmt: skip
+                continue
+            sd = "" if m["sd"] is None else f" +- {m['sd']:.3f}"
+            miss = f", missing {m['missing']}" if m["missing"] else ""
+            table.add_row(s["experiment"], key, _fmt(PAPER[s["experiment"]].get(key, "")),
+                          f"{m['mean']:.3f}{sd}", f"{m['min']:.3f} .. {m['max']:.3f}{miss}")  # fmt: skip
+    console.print(table)
+    console.print(f"summaries in [bold]{out_dir}[/]/<experiment>/study.json")
+
+
+@app.command()
 def plot(
     log: Path = typer.Argument(..., help="An MCAP log written by `telelocomotion run`"),
     out: Path | None = typer.Option(None, "--out", help="Folder for the figures (default: beside)"),

@@ -42,6 +42,7 @@ __all__ = [
     "build_pilot",
     "experiment_settings",
     "run_experiment",
+    "run_study",
     "validate_config",
 ]
 
@@ -349,3 +350,62 @@ def _plain(obj: Any) -> Any:
 def with_settings(settings: ExperimentSettings, **changes: Any) -> ExperimentSettings:
     """A copy of ``settings`` with ``changes``."""
     return replace(settings, **changes)
+
+
+STUDY_KEYS: dict[str, tuple[str, ...]] = {
+    "step-in-place": ("robot_steps", "pilot_steps", "rms_velocity_mps", "dcm_sync_rmse",
+                      "step_sync_matched", "hmi_force_peak_n"),
+    "walk": ("distance_m", "robot_steps", "top_speed_mps", "final_speed_mps",
+             "step_time_error_mean_ms", "step_time_error_sd_ms", "dcm_sync_rmse",
+             "hmi_force_peak_n"),
+    "push": ("hmi_force_peak_n", "resync_step", "robot_steps", "dcm_sync_rmse"),
+}  # fmt: skip
+"""The metrics a multi-seed study summarises, per experiment."""
+
+
+def run_study(
+    name: str,
+    seeds: list[int],
+    out_dir: str | Path,
+    *,
+    config: dict[str, Any] | None = None,
+    haptics: bool = True,
+    pilot: PilotChoice | None = None,
+    on_run: Callable[[int, dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Run experiment ``name`` once per seed (no figures); summarise mean and SD per metric.
+
+    Each seed's outputs go to ``out_dir/seed-<n>``; the summary to ``out_dir/study.json``.
+    ``fell`` is summarised as a count; a metric that is ``None`` in a run (a push that never
+    re-synchronised) is counted apart and left out of the mean.
+    """
+    runs = []
+    for seed in seeds:
+        res = run_experiment(
+            name, Path(out_dir) / f"seed-{seed}", seed=seed, config=config, figures=False,
+            haptics=haptics, pilot=pilot,
+        )  # fmt: skip
+        runs.append(res.metrics)
+        if on_run is not None:
+            on_run(seed, res.metrics)
+    summary: dict[str, Any] = {
+        "experiment": name,
+        "seeds": list(seeds),
+        "haptics": haptics,
+        "pilot": (pilot or PilotChoice()).kind,
+        "falls": sum(bool(r["fell"]) for r in runs),
+        "metrics": {},
+    }
+    for key in STUDY_KEYS[name]:
+        values = [r.get(key) for r in runs]
+        present = np.array([v for v in values if v is not None], dtype=float)
+        summary["metrics"][key] = {
+            "mean": float(present.mean()) if present.size else None,
+            "sd": float(present.std(ddof=1)) if present.size > 1 else None,
+            "min": float(present.min()) if present.size else None,
+            "max": float(present.max()) if present.size else None,
+            "missing": len(values) - int(present.size),
+        }
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    (Path(out_dir) / "study.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary

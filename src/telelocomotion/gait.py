@@ -24,8 +24,15 @@ class GaitParams:
     """... or lifted when its plate carries less than this share of the pilot's weight."""
     down_force_share: float = 0.10
     """A foot counts as down only once its plate carries at least this share again."""
-    robot_unload_n: float = 15.0
-    """Robot DSP -> SSP needs the load on the lifting foot below this (lab: ~15 N for Tello)."""
+    robot_unload_n: float = 40.0
+    """Robot DSP -> SSP needs the lever-rule load on the lifting foot below this, N.
+
+    The lab used about 15 N on the real Tello. On this reduced model the lever rule is taken
+    between foot centres, and with 3 cm wide feet 0.09 m apart a CoP on the inner edge of the
+    stance foot still leaves 16 % of the weight (32 N) on the other foot by that rule, although
+    the stance foot alone could carry it; 15 N would demand the CoP within 7 mm of the stance
+    foot's centre. 40 N (20 % of m_R g) accepts any CoP on the stance foot. Measured over 20
+    synthetic pilots stepping in place: 5 falls at 15 N, 2 at 40 N."""
     min_dsp_s: float = 0.03
     """Shortest robot double support before it may lift a foot, s."""
     min_phase: float = 0.5
