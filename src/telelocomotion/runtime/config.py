@@ -530,7 +530,11 @@ class EmulateHmiConfig:
             faults=FaultConfig.parse(raw.get("faults"), f"{where}.faults"),
             realtime=_emulator_realtime(raw.get("realtime"), period_s, f"{where}.realtime"),
         )
-        cfg.build_pilot()  # validate the pilot tables now, with the key named
+        # Validate both pilot tables now, whichever pilot is chosen, with the key named.
+        _prescribed_gait(cfg.prescribed, cfg.script)
+        from telelocomotion.pilot import PilotParams
+
+        apply_overrides(PilotParams(), cfg.pilot_params, f"{where}.pilot_params")
         return cfg
 
     def build_pilot(
