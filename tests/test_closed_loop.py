@@ -121,9 +121,11 @@ def test_tick_rate_does_not_change_the_result():
 
 
 def test_push_on_robot_changes_the_haptic_force_by_the_weight_scaled_amount():
+    # The prescribed pilot does not react to the force, so both runs see the same pilot and the
+    # difference in the commanded force is the push's alone.
     push = Push(3.0, 0.3, (30.0, 0.0))
-    _, a, _ = run(duration=4.0, haptics=False)
-    _, b, _ = run(duration=4.0, haptics=False, pushes=[push])
+    _, a, _ = run(duration=4.0)
+    _, b, _ = run(duration=4.0, pushes=[push])
     t = a["t_s"]
     # HMIforce: dF = m_H g dv_R/(h_R w_R) + (m_H/m_R) F_ext. Past the observer's settling
     # (5 ms time constant), the estimate term is the paper's 111.4 N.
@@ -134,10 +136,16 @@ def test_push_on_robot_changes_the_haptic_force_by_the_weight_scaled_amount():
     assert np.allclose(df - velocity_term, 30.0 * HUMAN.mass_kg / TELLO.mass_kg, rtol=1e-3)
     # With the estimate switched off, only the velocity term remains.
     ctrl = TelelocomotionController(ControllerParams(use_disturbance_estimate=False))
-    _, c, _ = run(duration=4.0, haptics=False, pushes=[push], controller=ctrl)
+    _, c, _ = run(duration=4.0, pushes=[push], controller=ctrl)
     dv = c["robot.com_vx_mps"][window] - a["robot.com_vx_mps"][window]
     df = c["haptic.fx_bilateral_n"][window] - a["haptic.fx_bilateral_n"][window]
     assert np.allclose(df, HUMAN.weight_n * dv / (TELLO.com_height_m * TELLO.omega), atol=1e-6)
+
+
+def test_with_haptics_off_the_pilot_feels_nothing():
+    _, c, _ = run(duration=4.0, haptics=False, pushes=[Push(3.0, 0.3, (30.0, 0.0))])
+    for name in ("haptic.fx_bilateral_n", "haptic.fx_spring_n", "haptic.fy_bilateral_n"):
+        assert np.all(c[name] == 0.0)
 
 
 @pytest.mark.parametrize(

@@ -61,7 +61,7 @@ CHANNELS: dict[str, str] = {
     "ctrl.cop_cmd_y_m": "commanded robot CoP y before saturation, m",
     "ctrl.step_length_m": "closed-loop step length (steplengtheqfinal), m",
     "ctrl.fault": "fault bitmask (telelocomotion.controller.Fault), 0 when healthy",
-    # Haptics applied to the pilot (interface axes).
+    # Haptics applied to the pilot (interface axes); zero when the run has haptics off.
     "haptic.fx_bilateral_n": "HMIforce on the pilot, x, N",
     "haptic.fx_spring_n": "virtual spring on the pilot, x, N",
     "haptic.fy_bilateral_n": "frontal bilateral force on the pilot, N",

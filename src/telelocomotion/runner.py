@@ -189,6 +189,8 @@ class Simulation:
             for i in range(n):
                 m = m_next if filt is None else filt(m_next, i)
                 cmd, hap = ctrl.step(m, r)
+                if not haptics:
+                    hap = ZERO_HAPTICS  # the log records what the pilot actually feels
                 if cs.fault:
                     self.faults += 1
                 t = r.t_s
@@ -217,7 +219,7 @@ class Simulation:
                     sink.write(_block(rows))
                     rows.clear()
                 r = robot.advance(dt, cmd, push)
-                m_next = pilot.advance(dt, hap if haptics else ZERO_HAPTICS)
+                m_next = pilot.advance(dt, hap)
                 if progress is not None and i % 100 == 0:
                     progress(t)
             else:
