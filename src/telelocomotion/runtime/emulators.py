@@ -30,11 +30,13 @@ import math
 import os
 import random
 import resource
+import select
 import signal
 import socket
 import struct
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import replace
@@ -251,7 +253,32 @@ class _Emulator:
             self.endpoint.close()
 
     def step(self, now_s: float, elapsed_s: float, n_ticks: int) -> None:  # pragma: no cover
+        """One tick: take in what arrived (:meth:`receive`), advance, send."""
         raise NotImplementedError
+
+    def receive(self, now_s: float) -> None:  # pragma: no cover
+        """Drain the socket, noting ``now_s`` as the arrival time of what was waiting."""
+        raise NotImplementedError
+
+    def _wait_for_data(self, until_ns: int) -> None:
+        """Between ticks, take datagrams in as they arrive (until ``until_ns``), so that their
+        arrival times are recorded to within a wake-up, not to the next tick."""
+        ep = self.endpoint
+        if ep is None:
+            return
+        fd = ep.fileno()
+        mono = time.monotonic_ns
+        while not self._stop:
+            remaining = until_ns - mono()
+            if remaining <= 0:
+                return
+            try:
+                ready, _, _ = select.select([fd], [], [], remaining * 1e-9)
+            except (OSError, ValueError):
+                return
+            if not ready:
+                return
+            self.receive(mono() * 1e-9)
 
     def done(self, duration_s: float | None, elapsed_s: float) -> bool:
         return duration_s is not None and elapsed_s >= duration_s
@@ -267,8 +294,11 @@ class _Emulator:
         try:
             with _realtime(realtime), gc_paused():
                 t0 = clock.start()
+                period_ns = clock.period_ns
+                margin_ns = max(clock.spin_ns, 100_000)
                 last_index = 0
                 while not self._stop:
+                    self._wait_for_data(t0 + (last_index + 1) * period_ns - margin_ns)
                     tick = clock.wait()
                     elapsed = (tick.wake_ns - t0) * 1e-9
                     n = 0 if self.ticks == 0 else tick.index - last_index
@@ -330,9 +360,9 @@ class HmiEmulator(_Emulator):
         self.endpoint = _bind("hmi emulator", udp)
         self.sender = FaultySender(self.endpoint, udp.key, self.settings.faults)
 
-    def step(self, now_s: float, elapsed_s: float, n_ticks: int) -> None:
-        ep, sender = self.endpoint, self.sender
-        assert ep is not None and sender is not None, "open() first"
+    def receive(self, now_s: float) -> None:
+        ep = self.endpoint
+        assert ep is not None, "open() first"
         for d in ep.poll():
             if d.msg_type is MsgType.HAPTIC_COMMAND:
                 self.frame, self.frame_rx = d.payload, now_s
@@ -341,6 +371,11 @@ class HmiEmulator(_Emulator):
                                 d.payload.enable))  # fmt: skip
             elif d.msg_type is MsgType.ESTOP:
                 self.estops_received += 1
+
+    def step(self, now_s: float, elapsed_s: float, n_ticks: int) -> None:
+        sender = self.sender
+        assert sender is not None, "open() first"
+        self.receive(now_s)
         f = self.frame
         if f is not None and f.enable and now_s - self.frame_rx <= HMI_DEVICE_WATCHDOG_S:
             self.applied = f.command
@@ -449,9 +484,9 @@ class RobotEmulator(_Emulator):
                 fy += p.fy_n
         return fx, fy
 
-    def step(self, now_s: float, elapsed_s: float, n_ticks: int) -> None:
-        ep, sender = self.endpoint, self.sender
-        assert ep is not None and sender is not None, "open() first"
+    def receive(self, now_s: float) -> None:
+        ep = self.endpoint
+        assert ep is not None, "open() first"
         for d in ep.poll():
             if d.msg_type is MsgType.ROBOT_COMMAND:
                 self.cmd, self.cmd_rx = d.payload, now_s
@@ -459,6 +494,11 @@ class RobotEmulator(_Emulator):
             elif d.msg_type is MsgType.ESTOP:
                 self.estop_rx = now_s
                 self.estops_received += 1
+
+    def step(self, now_s: float, elapsed_s: float, n_ticks: int) -> None:
+        sender = self.sender
+        assert sender is not None, "open() first"
+        self.receive(now_s)
         plant = self.plant
         for _ in range(n_ticks):
             cmd = self.cmd
