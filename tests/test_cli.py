@@ -36,6 +36,7 @@ def test_run_writes_metrics_and_a_log_the_official_reader_opens(walk_run):
                 "versions", "parameters"):  # fmt: skip
         assert key in metrics, key
     assert metrics["experiment"] == "walk" and metrics["fell"] is False
+    assert set(metrics["step_time_error_ms"]) == {"mean", "sd"}
     assert metrics["distance_m"] > 0.3 and metrics["final_speed_mps"] < 0.01
     assert "paper" in res.output  # the comparison table
     # The official mcap reader, with no project code: schema, JSON messages, metadata.

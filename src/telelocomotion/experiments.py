@@ -295,6 +295,10 @@ def run_experiment(
     metrics = compute_metrics(log.columns, METRIC_NAME[name], push_window, meta=log.metadata)
     metrics.update(
         {
+            "step_time_error_ms": {
+                "mean": metrics.get("step_time_error_mean_ms"),
+                "sd": metrics.get("step_time_error_sd_ms"),
+            },
             "experiment": name,
             "seed": seed,
             "haptics": haptics,
