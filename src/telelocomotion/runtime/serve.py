@@ -252,7 +252,7 @@ class LogWriter:
         *,
         compression: str = "zstd",
         stream: IO[str] | None = sys.stderr,
-        rows_per_write: int = 25,
+        rows_per_write: int = 10,
         max_backlog: int = 240,
     ) -> None:
         self.fifo_priority: int | None = None
@@ -266,6 +266,9 @@ class LogWriter:
         self.written_rows = 0
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._backlog = 0
+        self._go = threading.Event()
+        self._paced = False
+        self._closing = False
         self._sink = None
         self._status_open = False
         if path is not None:
@@ -292,6 +295,19 @@ class LogWriter:
         self._backlog += 1
         self._queue.put(("rows", rows))
 
+    def pace(self, on: bool = True) -> None:
+        """Write one slice per :meth:`idle` call (the loop's rhythm) instead of at once."""
+        self._paced = on
+
+    def idle(self) -> None:
+        """The loop has finished a tick's work and is about to sleep: a slice may be written.
+
+        Writing in the loop's sleep keeps the two threads from contending for the interpreter
+        lock while the loop computes (a contended tick can take three times as long).
+        """
+        if self._backlog:
+            self._go.set()
+
     def print(self, text: str, status: bool = False) -> None:
         """Print a line (``status``: the live status line, rewritten in place on a terminal)."""
         if self.stream is not None:
@@ -313,8 +329,8 @@ class LogWriter:
         while True:
             kind, item = get()
             if kind == "rows":
-                self._backlog -= 1
                 self._write(item)
+                self._backlog -= 1
             elif kind == "text":
                 self._emit(item, status=False)
             elif kind == "status":
@@ -342,8 +358,13 @@ class LogWriter:
             self.dropped_rows += len(rows)
             return
         step = self.rows_per_write
+        go = self._go
         try:
             for i in range(0, len(rows), step):
+                if self._paced and not self._closing:
+                    # One slice per loop tick, in the loop's idle time (see idle()).
+                    go.wait(0.05)
+                    go.clear()
                 block = np.array(rows[i : i + step], dtype=np.float64)
                 self._sink.write(block)
                 self.written_rows += len(block)
@@ -371,6 +392,8 @@ class LogWriter:
 
     def close(self, metadata_records: dict[str, dict[str, str]] | None = None) -> None:
         """Drain the queue, add ``metadata_records`` to the log, close it (footer and summary)."""
+        self._closing = True
+        self._go.set()
         done = threading.Event()
         self._queue.put(("stop", done))
         done.wait(timeout=30.0)
@@ -991,6 +1014,7 @@ class Server:
                 self.realtime_messages = list(messages)
                 if fifo and rt.fifo_priority > 1:
                     self.writer.set_fifo_priority(rt.fifo_priority - 1)
+                self.writer.pace(True)
                 if self.status:
                     for msg in messages:
                         self.writer.print(f"realtime: {msg}")
@@ -1050,6 +1074,7 @@ class Server:
             if now - self._last_status >= status_every:
                 self._last_status = now
                 self.writer.print(self._status_line(now), status=True)  # type: ignore[union-attr]
+            self.writer.idle()  # type: ignore[union-attr]
 
     def _status_line(self, now: float) -> str:
         st = self.safety

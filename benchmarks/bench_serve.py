@@ -1,0 +1,259 @@
+"""Benchmark: ``serve`` against both emulators on loopback at 1 kHz, and a naive-sleep ``serve``.
+
+Starts ``emulate robot``, ``serve`` and ``emulate hmi`` as three processes (as on hardware, all on
+this machine's loopback), lets them run ``--seconds``, stops them, and reads the server's log,
+the HMI emulator's record and each process's CPU time. Then does the same with the server's
+loop on ``time.sleep(period)`` after each tick (``realtime.clock = "naive"``), in the same
+invocation, as the baseline. Prints, for each:
+
+- tick lateness against the ideal deadline grid, p50 / p99 / p99.9 / max, while data flows;
+- missed deadlines (a tick more than one period late, plus deadlines skipped);
+- the achieved loop rate;
+- end-to-end latency: an ``INTERFACE_MEASUREMENT`` sent by the HMI to the ``HAPTIC_COMMAND``
+  computed from it received back at the HMI (all processes share the monotonic clock; the
+  server logs which measurement each command used), and the part of it inside the server
+  (measurement sent -> command sent);
+- CPU use of each process (user + system, % of one core).
+
+Targets on a shared 2-core machine: p99 lateness <= 200 us, missed <= 0.1 %, p99 end to end
+<= 2 ms. Not a test: the figures depend on the machine and its load.
+
+    .venv/bin/python benchmarks/bench_serve.py --seconds 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import select
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from telelocomotion.logs import read_log
+
+PY = sys.executable
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def write_config(
+    folder: Path, clock: str, fifo: int, emu_fifo: int, pilot: str, watchdog_ms: float
+) -> Path:
+    text = f"""
+rate_hz = 1000
+watchdog_ms = {watchdog_ms}
+status_hz = 0
+[hmi]
+bind_port = {_free_port()}
+peer_port = {_free_port()}
+key = "{"3c" * 32}"
+[robot]
+bind_port = {_free_port()}
+peer_port = {_free_port()}
+key = "{"c3" * 32}"
+[log]
+path = "serve.mcap"
+flush_s = 0.25
+[realtime]
+fifo_priority = {fifo}
+clock = "{clock}"
+[emulate.hmi]
+pilot = "{pilot}"
+script = "step-in-place"
+record = "hmi.npz"
+[emulate.hmi.realtime]
+spin_us = 0
+fifo_priority = {emu_fifo}
+[emulate.robot]
+record = "robot.json"
+[emulate.robot.realtime]
+spin_us = 0
+fifo_priority = {emu_fifo}
+"""
+    path = folder / "serve.toml"
+    path.write_text(text)
+    return path
+
+
+def _spawn(args: list[str], cwd: Path, name: str) -> subprocess.Popen:
+    err = open(cwd / f"{name}.err", "w")  # noqa: SIM115 - lives as long as the child
+    return subprocess.Popen(
+        [PY, "-m", *args], cwd=cwd, stdout=subprocess.PIPE, stderr=err, text=True
+    )
+
+
+def _ready(p: subprocess.Popen, name: str, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        r, _, _ = select.select([p.stdout], [], [], 0.2)
+        if r and p.stdout.readline().startswith("ready"):
+            return
+        if p.poll() is not None:
+            break
+    raise SystemExit(f"{name} did not start")
+
+
+def run_variant(seconds: float, clock: str, fifo: int, emu_fifo: int, pilot: str) -> dict:
+    folder = Path(tempfile.mkdtemp(prefix=f"bench_serve_{clock}_"))
+    cfg = write_config(folder, clock, fifo, emu_fifo, pilot, watchdog_ms=100.0)
+    emu = "telelocomotion.runtime.emulators"
+    robot = _spawn([emu, "robot", "--config", str(cfg)], folder, "robot")
+    server = _spawn(["telelocomotion.runtime.serve", "--config", str(cfg)], folder, "serve")
+    procs = [robot, server]
+    try:
+        _ready(robot, "robot emulator")
+        _ready(server, "serve")
+        hmi = _spawn([emu, "hmi", "--config", str(cfg), "--duration", str(seconds)], folder, "hmi")
+        procs.append(hmi)
+        _ready(hmi, "hmi emulator")
+        hmi.wait(seconds + 120)
+        time.sleep(0.2)
+        server.send_signal(signal.SIGTERM)
+        server.wait(60)
+        robot.send_signal(signal.SIGTERM)
+        robot.wait(60)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    return analyse(folder)
+
+
+def analyse(folder: Path) -> dict:
+    log = read_log(folder / "serve.mcap")
+    c = log.columns
+    from mcap.reader import make_reader
+
+    with open(folder / "serve.mcap", "rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    summary = json.loads(meta["telelocomotion.serve"]["summary"])
+    rec = np.load(folder / "hmi.npz")
+    hmi = json.loads(str(rec["report"]))
+    robot = json.loads((folder / "robot.json").read_text())
+    # Ticks while data flowed both ways (the HMI present and fresh).
+    active = np.nan_to_num(c["net.meas_age_ms"], nan=1e9) <= 100.0
+    late = c["rt.lateness_us"][active] * 1e-6
+    skipped = c["rt.skipped"][active]
+    period = float(log.metadata["dt_s"])
+    missed = int(np.count_nonzero(late > period) + skipped.sum())
+    mono = c["rt.mono_s"]
+    elapsed = mono[active][-1] - mono[active][0]
+    # End to end, per measurement: sent by the HMI -> the first haptic frame computed from it
+    # received back at the HMI. Each frame names its server tick (its sender time), whose row
+    # names the measurement used (its sender time); frames after the first that reuse a
+    # measurement (the HMI had not sent a newer one yet) are not new responses.
+    rx = rec["rx"]
+    idx = np.clip(np.searchsorted(mono, rx[:, 1]), 0, len(mono) - 1)
+    ok = mono[idx] == rx[:, 1]
+    used = c["net.meas_sent_s"][idx[ok]]
+    recv = rx[ok, 0]
+    sent_cmd = mono[idx[ok]]
+    fine = np.isfinite(used)
+    used, recv, sent_cmd = used[fine], recv[fine], sent_cmd[fine]
+    first = np.concatenate(([True], np.diff(used) != 0.0)) if used.size else used.astype(bool)
+    e2e = recv[first] - used[first]
+    inside = sent_cmd[first] - used[first]
+    wall = max(summary["duration_s"], 1e-9)
+    return {
+        "folder": folder,
+        "ticks": int(active.sum()),
+        "late": np.percentile(late, [50, 99, 99.9]),
+        "late_max": float(late.max()),
+        "missed": missed,
+        "rate": active.sum() / max(elapsed, 1e-9),
+        "e2e": np.percentile(e2e, [50, 99, 99.9]) if e2e.size else np.full(3, np.nan),
+        "inside": np.percentile(inside, [50, 99, 99.9]) if inside.size else np.full(3, np.nan),
+        "matched": int(first.sum()),
+        "cpu": {
+            "serve": (summary["cpu_user_s"] + summary["cpu_system_s"]) / wall,
+            "hmi": (hmi["cpu_user_s"] + hmi["cpu_system_s"]) / max(hmi["ticks"] * period, 1e-9),
+            "robot": (robot["cpu_user_s"] + robot["cpu_system_s"])
+            / max(robot["ticks"] * period, 1e-9),
+        },
+        "realtime": summary["realtime"],
+        "compute_p99": summary["clock"]["compute_p99_s"],
+        "liftoffs": robot["liftoffs"],
+        "fell": robot["fell"],
+    }
+
+
+def report(name: str, r: dict) -> None:
+    us = 1e6
+    p50, p99, p999 = r["late"] * us
+    e50, e99, e999 = r["e2e"] * 1e3
+    i50, i99, _ = r["inside"] * 1e3
+    cpu = r["cpu"]
+    print(f"{name}")
+    print(
+        f"  lateness  p50 {p50:8.1f} us  p99 {p99:8.1f} us  p99.9 {p999:8.1f} us  "
+        f"max {r['late_max'] * us:9.1f} us"
+    )
+    print(
+        f"  missed    {r['missed']} of {r['ticks']} ticks "
+        f"({100.0 * r['missed'] / r['ticks']:.3f} %); rate {r['rate']:.1f} Hz; "
+        f"compute p99 {r['compute_p99'] * us:.0f} us"
+    )
+    print(
+        f"  e2e       p50 {e50:6.3f} ms  p99 {e99:6.3f} ms  p99.9 {e999:6.3f} ms  "
+        f"(to the command sent: p50 {i50:.3f} p99 {i99:.3f} ms; {r['matched']} measurements)"
+    )
+    print(
+        f"  cpu       serve {100 * cpu['serve']:.0f} %, hmi emulator {100 * cpu['hmi']:.0f} %, "
+        f"robot emulator {100 * cpu['robot']:.0f} % of one core"
+    )
+    print(f"  robot     {r['liftoffs']} lift-offs, fell {r['fell']}")
+    for m in r["realtime"]:
+        print(f"  realtime  {m}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=60.0, help="run length of each variant, s")
+    ap.add_argument("--fifo", type=int, default=80, help="serve's SCHED_FIFO priority (0: none)")
+    ap.add_argument(
+        "--emulator-fifo",
+        type=int,
+        default=None,
+        help="the emulators' SCHED_FIFO priority (default: serve's minus 10; 0: none); on "
+        "hardware the HMI and the robot are other computers, here they share two cores",
+    )
+    ap.add_argument("--pilot", choices=("prescribed", "synthetic"), default="prescribed")
+    ap.add_argument("--skip-naive", action="store_true", help="only the deadline clock")
+    args = ap.parse_args()
+    if not args.seconds > 0:
+        ap.error("--seconds must be > 0")
+    print(
+        f"serve vs emulate hmi + emulate robot on loopback, 1 kHz, {args.seconds:g} s each, "
+        f"pilot {args.pilot}, SCHED_FIFO serve {args.fifo or 'off'}, emulators "
+        f"{(max(0, args.fifo - 10) if args.emulator_fifo is None else args.emulator_fifo) or 'off'}"
+    )
+    emu_fifo = max(0, args.fifo - 10) if args.emulator_fifo is None else args.emulator_fifo
+    deadline = run_variant(args.seconds, "deadline", args.fifo, emu_fifo, args.pilot)
+    report("serve, RealtimeClock (absolute deadlines, sleep then spin)", deadline)
+    if not args.skip_naive:
+        naive = run_variant(args.seconds, "naive", args.fifo, emu_fifo, args.pilot)
+        report("serve, naive time.sleep(period) loop (baseline)", naive)
+    ok = (
+        deadline["late"][1] <= 200e-6
+        and deadline["missed"] <= 0.001 * deadline["ticks"]
+        and deadline["e2e"][1] <= 2e-3
+    )
+    print(
+        "targets (p99 lateness <= 200 us, missed <= 0.1 %, p99 e2e <= 2 ms): "
+        + ("met" if ok else "NOT met")
+    )
+
+
+if __name__ == "__main__":
+    main()
