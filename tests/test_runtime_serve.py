@@ -530,3 +530,38 @@ def test_naive_clock_drifts_against_the_grid():
     late = [clock.wait().lateness_ns for _ in range(20)]
     assert late[-1] > late[0]  # each tick adds its overshoot: it never catches up
     assert clock.stats().ticks == 20
+
+
+# ---------------------------------------------------------------------------------------------
+# Entry points (what the CLI calls): one-line errors, exit code 2
+
+
+def test_entry_points_report_bad_configs_and_busy_ports_in_one_line(tmp_path, capsys):
+    from telelocomotion.runtime.emulators import emulate_hmi_main, emulate_robot_main
+    from telelocomotion.runtime.serve import serve_main
+
+    assert serve_main(tmp_path / "missing.toml", 1.0, status=False) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: config file not found") and err.count("\n") == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[hmi]\nkey = "00"\n')
+    for fn in (serve_main, emulate_hmi_main, emulate_robot_main):
+        assert fn(bad, 1.0) == 2
+        assert "error: hmi.key must be at least 16 bytes" in capsys.readouterr().err
+    good = tmp_path / "good.toml"
+    raw = _raw()
+    good.write_text(
+        "".join(
+            f"[{t}]\nkey = \"{raw[t]['key']}\"\nbind_port = {raw[t]['bind_port']}\n"
+            f"peer_port = {raw[t]['peer_port']}\n"
+            for t in ("hmi", "robot")
+        )
+    )
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", raw["hmi"]["bind_port"]))
+        assert serve_main(good, 1.0, status=False) == 2
+        assert "cannot bind the hmi link" in capsys.readouterr().err
+    assert emulate_robot_main(good, 1.0, push=["1,2,x,4"]) == 2
+    assert "push must be" in capsys.readouterr().err
+    assert emulate_hmi_main(good, -1.0) == 2
+    assert "duration must be > 0" in capsys.readouterr().err

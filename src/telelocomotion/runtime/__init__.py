@@ -5,6 +5,14 @@
 - :mod:`.transport`: non-blocking UDP endpoints speaking that protocol.
 - :mod:`.safety`: the pure safety layer between the controller's haptic command and the device.
 - :mod:`.clock`: the fixed-rate loop timer, the runtime's only reader of the clock.
+- :mod:`.config`: the validated TOML configuration of the server and the emulators
+  (``examples/serve.toml``).
+- :mod:`.serve`: ``telelocomotion serve``, the controller at 1 kHz over UDP behind the safety
+  layer (``docs/hardware.md``).
+- :mod:`.emulators`: the HMI and the robot behind the protocol, with fault injection.
+
+(``serve`` and ``emulators`` are not imported here, so that ``python -m
+telelocomotion.runtime.serve`` runs them as scripts without a second import.)
 """
 
 from telelocomotion.runtime.protocol import (
