@@ -396,7 +396,12 @@ class LogWriter:
         self._go.set()
         done = threading.Event()
         self._queue.put(("stop", done))
-        done.wait(timeout=30.0)
+        finished = done.wait(timeout=30.0)
+        if not finished:
+            # The disk is stalled: leave the log as it is (readable up to its last chunk)
+            # rather than close it under the writer's feet.
+            self.error = self.error or "log writer did not finish within 30 s; log left open"
+            return
         if self._status_open and self.stream is not None:
             with contextlib.suppress(OSError, ValueError):
                 self.stream.write("\n")
