@@ -228,7 +228,7 @@ def study(
                         haptics=not no_haptics,
                         pilot=choice,
                         on_run=lambda _s, _m, task=task: bar.advance(task),
-                    )  # fmt: skip
+                    )
                 )
     except ConfigError as e:
         _fail(str(e))
@@ -250,8 +250,9 @@ def study(
                 continue
             sd = "" if m["sd"] is None else f" +- {m['sd']:.3f}"
             miss = f", missing {m['missing']}" if m["missing"] else ""
-            table.add_row(s["experiment"], key, _fmt(PAPER[s["experiment"]].get(key, "")),
-                          f"{m['mean']:.3f}{sd}", f"{m['min']:.3f} .. {m['max']:.3f}{miss}")  # fmt: skip
+            paper = _fmt(PAPER[s["experiment"]].get(key, ""))
+            span = f"{m['min']:.3f} .. {m['max']:.3f}{miss}"
+            table.add_row(s["experiment"], key, paper, f"{m['mean']:.3f}{sd}", span)
     console.print(table)
     console.print(f"summaries in [bold]{out_dir}[/]/<experiment>/study.json")
 
@@ -321,3 +322,61 @@ def metrics(path: Path = typer.Argument(..., help="A metrics.json")) -> None:
     except (OSError, json.JSONDecodeError) as e:
         _fail(f"cannot read {path}: {e}")
     console.print_json(data=data)
+
+
+@app.command()
+def serve(
+    config: Path = typer.Option(..., "--config", help="Runtime TOML (see examples/serve.toml)"),
+    duration: float | None = typer.Option(None, "--duration", help="Stop after S seconds"),
+    no_status: bool = typer.Option(False, "--no-status", help="No live status line"),
+    log: Path | None = typer.Option(None, "--log", help="MCAP log (overrides [log] path)"),
+) -> None:
+    """Run the controller at 1 kHz against a real or emulated interface and robot over UDP."""
+    from telelocomotion.runtime.serve import serve_main
+
+    raise typer.Exit(serve_main(config, duration, status=not no_status, log_path=log))
+
+
+emulate_app = typer.Typer(help="Emulate the hardware behind the wire protocol, in wall-clock time.")
+app.add_typer(emulate_app, name="emulate")
+
+
+@emulate_app.command("hmi")
+def emulate_hmi(
+    config: Path = typer.Option(..., "--config", help="Runtime TOML (see examples/serve.toml)"),
+    duration: float | None = typer.Option(None, "--duration", help="Stop after S seconds"),
+    script: str | None = typer.Option(None, "--script", help="step-in-place or walk"),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of the synthetic pilot"),
+    pilot: str | None = typer.Option(None, "--pilot", help="synthetic or prescribed"),
+    estop_at: float | None = typer.Option(None, "--estop-at", help="Send an e-stop at S s"),
+    estop_clear_at: float | None = typer.Option(None, "--estop-clear-at", help="Clear it at S s"),
+    record: Path | None = typer.Option(None, "--record", help="Save received frames (.npz)"),
+) -> None:
+    """The synthetic pilot behind the wire protocol, as if it were the interface hardware."""
+    from telelocomotion.runtime.emulators import emulate_hmi_main
+
+    raise typer.Exit(
+        emulate_hmi_main(
+            config,
+            duration,
+            script,
+            seed,
+            pilot=pilot,
+            estop_at_s=estop_at,
+            estop_clear_at_s=estop_clear_at,
+            record=record,
+        )
+    )
+
+
+@emulate_app.command("robot")
+def emulate_robot(
+    config: Path = typer.Option(..., "--config", help="Runtime TOML (see examples/serve.toml)"),
+    duration: float | None = typer.Option(None, "--duration", help="Stop after S seconds"),
+    push: list[str] | None = typer.Option(None, "--push", help="START,DUR,FX,FY (repeatable)"),
+    record: Path | None = typer.Option(None, "--record", help="Save the robot's states (.json)"),
+) -> None:
+    """The reduced-order robot behind the wire protocol, as if it were the robot."""
+    from telelocomotion.runtime.emulators import emulate_robot_main
+
+    raise typer.Exit(emulate_robot_main(config, duration, push=push or None, record=record))

@@ -72,6 +72,8 @@ from telelocomotion.step_placement import swing_blend_unchecked as swing_blend
 
 __all__ = ["ControllerParams", "ControllerState", "Fault", "TelelocomotionController"]
 
+DOUBLE = Support.DOUBLE
+
 
 class Fault(IntFlag):
     """Why the controller fell back to its safe reaction this tick (bitmask, 0 = healthy)."""
@@ -220,6 +222,11 @@ class TelelocomotionController:
         self._kx = p.kx_per_weight * self._weight_r
         self._ky = p.ky_per_weight * self._weight_r
         self._scale = self._hr / self._hh
+        # Parameters read every tick, held as plain floats (the records stay the source).
+        g = p.gait
+        self._min_dsp, self._unload, self._min_phase = g.min_dsp_s, g.robot_unload_n, g.min_phase
+        self._db, self._kxi = p.dcm_deadband_m, p.dcm_surrogate_gain
+        self._t_dsp, self._max_step = p.assumed_dsp_s, p.max_step_m
 
     # ------------------------------------------------------------------ validation
     def check_measurement(self, m: InterfaceMeasurement) -> Fault:
@@ -359,30 +366,28 @@ class TelelocomotionController:
     def _control(
         self, m: InterfaceMeasurement, r: RobotState
     ) -> tuple[RobotCommand, HapticCommand]:
-        s, p = self.state, self.params
+        s = self.state
         t = r.t_s
         wh, hh, wr, hr = self._wh, self._hh, self._wr, self._hr
+        mh, mr, weight_h, weight_r = self._mh, self._mr, self._weight_h, self._weight_r
+        rl, rr = r.left, r.right
         # ---------------- robot gait state machine (equations.md section 4)
-        if s.robot_support is Support.DOUBLE:
+        support = s.robot_support
+        if support is DOUBLE:
             stance = s.pilot_support.stance
-            if stance is not None and t - s.robot_dsp_start_t >= p.gait.min_dsp_s:
-                load_l, load_r = lever_rule_loads(
-                    self._weight_r, r.cop_y_m, r.left.y_m, r.right.y_m
-                )
-                swing_load = load_r if stance is Side.LEFT else load_l
-                if swing_load <= p.gait.robot_unload_n:
-                    s.robot_support = Support.on(stance)
-                    foot, swing = r.foot(stance), r.foot(stance.other)
-                    s.stance_x = foot.x_m
-                    s.swing_x0 = swing.x_m
+            if stance is not None and t - s.robot_dsp_start_t >= self._min_dsp:
+                load_l, load_r = lever_rule_loads(weight_r, r.cop_y_m, rl.y_m, rr.y_m)
+                left = stance is Side.LEFT
+                if (load_r if left else load_l) <= self._unload:
+                    support = s.robot_support = Support.LEFT if left else Support.RIGHT
+                    s.stance_x = (rl if left else rr).x_m
+                    s.swing_x0 = (rr if left else rl).x_m
                     s.robot_liftoff_t = t
                     s.robot_steps += 1
         # ---------------- reference (human units, pilot frame)
         x_h = m.com_x_m - s.pilot_mid_x
-        xi_h = dcm_surrogate(
-            dcm(x_h, m.com_vx_mps, wh), x_h, p.dcm_deadband_m, p.dcm_surrogate_gain
-        )
-        in_ssp = s.robot_support is not Support.DOUBLE
+        xi_h = dcm_surrogate(dcm(x_h, m.com_vx_mps, wh), x_h, self._db, self._kxi)
+        in_ssp = support is not DOUBLE
         if in_ssp:
             phase_t = t - s.robot_liftoff_t
             t_eff = max(s.step_time_s, phase_t)  # effective_step_time (elongation)
@@ -393,60 +398,52 @@ class TelelocomotionController:
             ref_x, ref_v, ref_xi, x_plus = reference_at(xi_h, wh, t_eff, t_eff)
         xi_plus = beginning_of_step_dcm(xi_h, wh, t_eff)
         # ---------------- sagittal DBFT (robotfeedforward, robotfeedback)
-        x_r = r.com_x_m - s.stance_x
-        xi_r = dcm(x_r, r.com_vx_mps, wr)
+        stance_x = s.stance_x
+        vx_r = r.com_vx_mps
+        x_r = r.com_x_m - stance_x
+        xi_r = dcm(x_r, vx_r, wr)
         f_ff = (
-            robot_feedforward(
-                contact_force(self._mh, wh, ref_x, 0.0), self._weight_r, self._weight_h
-            )
+            robot_feedforward(contact_force(mh, wh, ref_x, 0.0), weight_r, weight_h)
             if in_ssp
             else 0.0
         )
         f_fb = robot_feedback(ref_xi, hh, xi_r, hr, self._kx)
-        cop_x = cop_for_force(x_r, f_ff + f_fb, self._mr, wr) + s.stance_x
+        cop_x = cop_for_force(x_r, f_ff + f_fb, mr, wr) + stance_x
         # ---------------- frontal DBFT (equations.md section 3)
-        y_r = r.com_y_m - s.robot_mid_y
+        mid_y = s.robot_mid_y
+        y_r = r.com_y_m - mid_y
         xi_yr = dcm(y_r, r.com_vy_mps, wr)
-        f_yh = contact_force(self._mh, wh, m.com_y_m, m.cop_y_m)
+        f_yh = contact_force(mh, wh, m.com_y_m, m.cop_y_m)
         xi_yh = dcm(m.com_y_m - s.pilot_mid_y, m.com_vy_mps, wh)
-        f_y = frontal_robot_force(
-            f_yh, xi_yh, hh, xi_yr, hr, self._ky, self._weight_r, self._weight_h
-        )
-        cop_y = cop_for_force(y_r, f_y, self._mr, wr) + s.robot_mid_y
+        f_y = frontal_robot_force(f_yh, xi_yh, hh, xi_yr, hr, self._ky, weight_r, weight_h)
+        cop_y = cop_for_force(y_r, f_y, mr, wr) + mid_y
         # ---------------- step placement and swing foot (steplengtheqfinal, section 5)
-        support = s.robot_support
         swing_x = swing_y = swing_z = 0.0
         if in_ssp:
-            stance = support.stance
-            ell = step_length_closed_loop(
-                xi_r, xi_plus, hr, hh, r.com_vx_mps, p.assumed_dsp_s, p.max_step_m
-            )
+            left = support is Support.LEFT
+            ell = step_length_closed_loop(xi_r, xi_plus, hr, hh, vx_r, self._t_dsp, self._max_step)
             s.step_length = ell
-            pilot_swing = m.foot(stance.other)
+            pilot_swing, pilot_stance = (m.right, m.left) if left else (m.left, m.right)
             # The robot's swing foot keeps the pilot's lateral placement relative to the stance
             # foot, scaled by h_R/h_H (equations.md section 5); the stance foot anchors it.
-            pilot_offset = pilot_swing.y_m - m.foot(stance).y_m
-            swing_y = r.foot(stance).y_m + pilot_offset * self._scale
+            robot_stance_y = (rl if left else rr).y_m
+            swing_y = robot_stance_y + (pilot_swing.y_m - pilot_stance.y_m) * self._scale
             swing_z = pilot_swing.height_m * self._scale
-            target = s.stance_x + ell
-            pilot_down = not s.pilot_lifted[stance.other]
-            if pilot_down and phase_t >= p.gait.min_phase * t_eff:
+            target = stance_x + ell
+            pilot_down = not s.pilot_lifted[1 if left else 0]
+            if pilot_down and phase_t >= self._min_phase * t_eff:
                 # Touch-down: the foot lands on the law's target (swing dynamics ignored).
-                support = Support.DOUBLE
+                support = DOUBLE
                 swing_x, swing_z = target, 0.0
-                s.robot_support = Support.DOUBLE
+                s.robot_support = DOUBLE
                 s.robot_dsp_start_t = t
-                s.robot_mid_y = 0.5 * (r.foot(stance).y_m + swing_y)
+                s.robot_mid_y = 0.5 * (robot_stance_y + swing_y)
             else:
                 swing_x = swing_blend(s.swing_x0, target, phase_t / t_eff)
         # ---------------- haptics (HMIforce, virtualspringeq, frontal)
-        fx_b = hmi_force(
-            r.com_vx_mps, hr, wr, ref_v, hh, wh, self._weight_h, self._weight_r, s.f_ext_x
-        )
-        fy_b = hmi_force(
-            r.com_vy_mps, hr, wr, m.com_vy_mps, hh, wh, self._weight_h, self._weight_r, s.f_ext_y
-        )
-        f_s = virtual_spring(self._mh, wh, x_plus)
+        fx_b = hmi_force(vx_r, hr, wr, ref_v, hh, wh, weight_h, weight_r, s.f_ext_x)
+        fy_b = hmi_force(r.com_vy_mps, hr, wr, m.com_vy_mps, hh, wh, weight_h, weight_r, s.f_ext_y)
+        f_s = virtual_spring(mh, wh, x_plus)
         # ---------------- telemetry
         s.xi_h, s.ref_x, s.ref_v, s.ref_xi = xi_h, ref_x, ref_v, ref_xi
         s.ref_xi_plus, s.ref_x_plus, s.ref_step_time, s.ref_phase_s = (
