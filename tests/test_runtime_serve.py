@@ -552,7 +552,7 @@ def test_entry_points_report_bad_configs_and_busy_ports_in_one_line(tmp_path, ca
     raw = _raw()
     good.write_text(
         "".join(
-            f"[{t}]\nkey = \"{raw[t]['key']}\"\nbind_port = {raw[t]['bind_port']}\n"
+            f'[{t}]\nkey = "{raw[t]["key"]}"\nbind_port = {raw[t]["bind_port"]}\n'
             f"peer_port = {raw[t]['peer_port']}\n"
             for t in ("hmi", "robot")
         )
