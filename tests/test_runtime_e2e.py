@@ -322,7 +322,11 @@ loss = 0.05
     for reason in ("wrong_peer", "bad_mac", "bad_size", "non_finite", "stale_sequence",
                    "duplicate_sequence"):  # fmt: skip
         assert rejected.get(reason, 0) > 0, reason
-    assert summary["hmi"]["lost"] == injected["loss"] + injected["reorder"]
+    # Each dropped or reordered-away datagram shows as a sequence gap, except those the emulator
+    # sent after the server's last accepted one (the server stops first): a gap needs a later
+    # arrival to be seen. So the count is exact up to the last few datagrams of the run.
+    sent_lost = injected["loss"] + injected["reorder"]
+    assert sent_lost - 3 <= summary["hmi"]["lost"] <= sent_lost
     assert summary["robot"]["lost"] > 100  # 5 % of the robot's states
     assert summary["counts"]["measurement_rejected"] == 0  # no NaN reached the controller
     # The robot stepped through the loss until the e-stop, and never fell.
