@@ -144,6 +144,9 @@ def run(
         _fail(str(e))
     except ValueError as e:
         _fail(f"bad parameter: {e}")
+    except ImportError as e:
+        hint = "pip install 'telelocomotion[plots]', or run with --no-figures"
+        _fail(f"{e.name or e} is not installed: {hint}")
     except OSError as e:
         _fail(f"{e.filename or ''}: {e.strerror or e}")
     _comparison_table(results)
