@@ -173,6 +173,8 @@ def test_bad_measurements_give_the_safe_reaction_and_the_run_continues(corrupt, 
     # The robot is put down into double support within a tick and held there.
     assert np.all(c["robot.support"][3001:3050] == Support.DOUBLE)
     assert not summary.fell
+    # Coming back from the fault does not kick the pilot: no estimate spans the gap.
+    assert np.abs(c["haptic.fx_bilateral_n"][3050:3100]).max() < 60.0
     numeric = [k for k in c if k.startswith(("robot.", "ctrl.", "haptic.", "ref."))]
     assert all(np.all(np.isfinite(c[k])) for k in numeric)
 

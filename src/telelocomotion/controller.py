@@ -288,6 +288,9 @@ class TelelocomotionController:
             fault |= Fault.ROBOT_FELL
         s.fault = fault
         if fault:
+            # No estimate across a fault: the observer restarts from the next good tick.
+            s.last_robot = r if not fault & Fault.ROBOT_STATE else None
+            s.f_ext_x = s.f_ext_y = 0.0
             return self._safe(r, fault), ZERO_HAPTICS
         if not s.started:
             self._start(m, r)
