@@ -29,9 +29,15 @@ Layers, each in terms of the XcoM ``xi = c + cdot/omega`` (Hof 2008; the DCM of 
    goes where the XcoM will sit ``c`` inside the new foot when its single support begins, which
    for an instantaneous transfer is Hof's ``b_y = W / (1 + e^{omega T})`` and here includes the
    double support in which the CoP crosses between the feet (see :func:`lateral_offset_m`).
+   The sideways prediction runs the pilot's own lateral ankle law in closed loop from an
+   estimate extrapolated over the unpredicted rest of the delay; after the commit the ankle
+   steers toward the XcoM the committed foot needs at contact.
 4. **Step timing** at the set cadence, each step ``T (1 + cv z_k)`` with AR(1) ``z_k``; every
    step has a double support in which the weight moves from the old stance foot to the new one
-   before the old one lifts (lateral sway in phase with the steps).
+   before the old one lifts (lateral sway in phase with the steps). When the single support
+   outlasts ``1/omega``, lift-off waits (at most ``_MAX_HOLD_S``) until the weight shift has put
+   the XcoM within the ankle's authority of the planned start, and a swing whose XcoM runs
+   wide of the planned orbit is cut short; the swing gives back held time (rhythm kept).
 5. **Reactive steps**: a standing pilot steps once its XcoM leaves ``trigger_fraction`` of the
    base of support, then closes its stance (Mille et al.; Hof et al. 2010: within two steps).
 """
@@ -65,6 +71,13 @@ _HASTEN_S = 0.08
 """A swing cut short lands this soon (assumption: a quick foot-down, about a third of a swing)."""
 _MIN_SWING_S = 0.12
 """Shortest swing, lift to touch-down (assumption)."""
+_MIN_REMAINING_S = 0.04
+"""A swing cut short still takes this long to put the foot down (assumption)."""
+_TIMING_TOL_M = 0.03
+"""A swing is cut short once the XcoM predicted for touch-down lies this much farther inward
+than the step's orbit planned (assumption: about one and a half lateral ankle authorities)."""
+_MAX_HOLD_S = 0.5
+"""Longest weight shift held in double support before the foot lifts anyway (assumption)."""
 
 
 def predict_dcm(
@@ -161,6 +174,9 @@ class BalanceController:
         self.apa_py = 0.0
         self.t_ss = p.single_support_s
         self.t_ds = p.double_support_s
+        self.t_ss_drawn = self.t_ss  # the swing time drawn for this step, before any cut
+        self.sw_s0 = -1.0  # swing progress when the swing was last cut short (-1: not cut)
+        self.sw_t0 = 0.0
         self._z_step = 0.0
         self.sw_x0 = 0.0
         self.sw_y0 = 0.0
@@ -171,6 +187,9 @@ class BalanceController:
         self.r_nom = 0.0  # the one the current single support started from
         self.r_pending = 0.0
         self.reactive = False
+        self.d_td = 0.0  # XcoM offset from the stance foot the committed step needs at contact
+        self.d_td_set = False
+        self.holding = False  # double support held until the XcoM is over the new stance
         self.touchdowns = 0
         self.events: list[GaitEvent] = []
         self.xi_hat_x = body.x
@@ -203,6 +222,7 @@ class BalanceController:
             self._win_x = ExpWindow(n_pred, e, b.cop_x)
             self._win_y = ExpWindow(n_pred, e, b.cop_y)
         self._e_pred = e**n_pred
+        self._e_res = e ** (n_s - n_pred)
         self._one_minus_e = 1.0 - e
         self._ou_a, self._ou_b = ou_coefficients(dt, p.noise_correlation_s)
         self._yield_a = 1.0 - math.exp(-dt / p.yield_time_s)
@@ -326,9 +346,20 @@ class BalanceController:
             ystar = mid_y + fol * fby / (mw2 * (ky - 1.0))
             off = ystar - mid_y + ky * (xhy - ystar) + comp_y
         elif phase == SWING:
-            xi_nom = fy[self.stance] + self.r_nom * math.exp(w * self.phase_t)
+            if self.d_td_set:
+                # after the commit: the orbit through the XcoM the committed foot needs
+                xi_nom = fy[self.stance] + self.d_td * math.exp(-w * (self.t_ss - self.phase_t))
+            else:
+                xi_nom = fy[self.stance] + self.r_nom * math.exp(w * self.phase_t)
             off = ky * (xhy - xi_nom) + comp_y
             off = auth if off > auth else (-auth if off < -auth else off)
+        elif phase == TRANSFER and self.holding:
+            # weight shift held in double support: the standing law about the planned start of
+            # single support, with the CoP anywhere under the two feet
+            ystar = fy[self.stance] + self.r_plan
+            off = ystar - mid_y + ky * (xhy - ystar) + comp_y
+            if not self._hold_needed(xhy):
+                self.phase_dur = self.phase_t
         else:
             off = comp_y
             off = auth if off > auth else (-auth if off < -auth else off)
@@ -345,11 +376,21 @@ class BalanceController:
             lam = 1.0 if self.stance == LEFT else 0.0
             off_local = self.lag_off
             self._plan(xhx, xhy, lean_star, comp_x, comp_y, self.t_ss - t_ph, 0.0)
-            self._move_swing(t_ph / self.t_ss)
+            # swing progress: t/T; after the swing was cut short, continued smoothly from where
+            # the foot was to touch-down at the new time
+            s0 = self.sw_s0
+            if s0 < 0.0:
+                s_sw = t_ph / self.t_ss
+            else:
+                t0 = self.sw_t0
+                s_sw = s0 + (1.0 - s0) * (t_ph - t0) / (self.t_ss - t0)
+            self._move_swing(s_sw)
         else:
             support = Support.DOUBLE
             if phase == INIT:
                 lam, off_local = self._split(self.apa_py)
+            elif self.holding:
+                lam, off_local = self._split(mid_y + self.lag_off)
             else:
                 s = t_ph / self.phase_dur
                 lam = self.lam0 + (self.lam1 - self.lam0) * (1.0 if s > 1.0 else s)
@@ -385,6 +426,7 @@ class BalanceController:
         t_step = step_time_s * (1.0 + p.step_time_cv * self._z_step)
         self.t_ds = p.double_support_s
         self.t_ss = max(0.5 * (step_time_s - self.t_ds), t_step - self.t_ds)
+        self.t_ss_drawn = self.t_ss
 
     def _begin_transfer(self, stance: int, lam1: float, dur: float) -> None:
         self.phase = TRANSFER
@@ -471,11 +513,33 @@ class BalanceController:
                 self.phase_dur = math.inf
                 self.reactive = False
                 return
+            mid_y = 0.5 * (b.foot_y[0] + b.foot_y[1])
+            if (
+                not self.holding
+                and self.r_plan != 0.0
+                and self.w * self.t_ss > 1.0
+                and self._hold_needed(xhy)
+            ):
+                # the XcoM is not where single support should start: keep both feet down
+                self.holding = True
+                self.lag_off = b.cop_y - mid_y
+                self.phase_dur = self.phase_t + _MAX_HOLD_S
+                return
+            if self.holding:
+                self.holding = False
+                # the rhythm is kept: the swing gives back the time the weight shift took
+                held = self.phase_t - self.t_ds
+                self.t_ss = max(_MIN_SWING_S, min(self.t_ss, self.t_ss - held))
+                a = self.p.lateral_authority_m
+                o = b.cop_y - b.foot_y[st]
+                self.lag_off = a if o > a else (-a if o < -a else o)
             # lift-off of the unloaded foot
             sw = 1 - st
             self.phase = SWING
             self.phase_t = 0.0
             self.phase_dur = self.t_ss
+            self.sw_s0 = -1.0
+            self.d_td_set = self.committed and self.d_td_set
             self.sw_x0 = b.foot_x[sw]
             self.sw_y0 = b.foot_y[sw]
             if not self.committed:
@@ -492,6 +556,7 @@ class BalanceController:
             if not self.committed:
                 self._commit()
             b.move_foot(sw, self.tgt_x, self.tgt_y, 0.0)
+            self.d_td_set = False
             self.touchdowns += 1
             self.events.append(GaitEvent(b.t, "touchdown", sw, self.tgt_x, self.tgt_y))
             self.r_plan = self.r_pending
@@ -561,8 +626,17 @@ class BalanceController:
         tx = xi_td - lean_star
         # -- sideways: XcoM at touch-down, then the width that leaves it c inside the new foot
         q_end = ys + self.lag_off - self._piv_y
+        q_now = b.cop_y - self._piv_y
+        xhy = q_now + (xhy - q_now) * self._e_res
         if ramp_rem > 0.0:
             xi0 = predict_dcm(xhy, b.cop_y - self._piv_y, q_end, ramp_rem, t_rem - ramp_rem, w)
+        elif self.phase == SWING:
+            xi0 = self._predict_lateral(xhy, ys, t_rem)
+            if w * self.t_ss_drawn > 1.0:
+                t_cut = self._cut_time_cl(xhy, ys, xi0, t_rem)
+                if t_cut < t_rem:
+                    t_rem = t_cut
+                    xi0 = self._predict_lateral(xhy, ys, t_rem)
         else:
             xi0 = predict_dcm(xhy, q_end, q_end, 0.0, t_rem, w)
         sgn = 1.0 if sw == LEFT else -1.0
@@ -594,14 +668,88 @@ class BalanceController:
         if t_rem <= p.commit_time_s:
             self._commit()
 
+    def _hold_needed(self, xhy: float) -> bool:
+        """True while the estimated XcoM is more than the lateral ankle authority away from
+        the planned start of single support (``r_plan`` inside the new stance foot)."""
+        e = xhy - self.b.foot_y[self.stance] - self.r_plan
+        return abs(e) > self.p.lateral_authority_m
+
+    def _predict_lateral(self, xhy: float, ys: float, t_rem: float) -> float:
+        """XcoM at touch-down ``t_rem`` from now under the pilot's own lateral ankle law.
+
+        In single support the ankle tracks the planned orbit ``ys + r_nom e^{omega t}``; the
+        deviation ``e`` obeys ``e_dot = omega (e - u)`` with ``u = k e`` clipped to the lateral
+        authority: it decays as ``e^{-omega (k-1) t}`` while the CoP can follow the law, and
+        moves open loop at the saturated CoP while it cannot (closed form, both pieces).
+        """
+        w = self.w
+        k = self.ky
+        a = self.p.lateral_authority_m
+        piv = self._piv_y
+        t = self.phase_t
+        nom = self.r_nom * math.exp(w * t)
+        e = xhy - ys - nom
+        a_hi = a - piv
+        a_lo = -a - piv
+        tr = t_rem
+        ke = k * e
+        if ke > a_hi or ke < a_lo:
+            sat = a_hi if ke > a_hi else a_lo
+            d = e - sat
+            if sat != 0.0 and d * sat < 0.0 and abs(sat - sat / k) < abs(d):
+                # converging while saturated: leaves saturation at e = sat/k
+                t1 = math.log((sat - sat / k) / (sat - e)) / w
+                if t1 < tr:
+                    e = sat / k
+                    tr -= t1
+                else:
+                    e = sat + d * math.exp(w * tr)
+                    tr = 0.0
+            else:
+                e = sat + d * math.exp(w * tr)
+                tr = 0.0
+        if tr > 0.0:
+            e = e * math.exp(-w * (k - 1.0) * tr)
+        return ys + self.r_nom * math.exp(w * (t + t_rem)) + e
+
+    def _cut_time_cl(self, xhy: float, ys: float, xi_td: float, t_rem: float) -> float:
+        """Step timing: when the XcoM predicted for contact (``xi_td``) lies more than
+        ``_TIMING_TOL_M`` farther toward the swing side than this step's orbit planned, land
+        when the prediction reaches the planned contact offset instead (10 ms search, at least
+        ``_MIN_REMAINING_S`` ahead and not before ``_MIN_SWING_S``). Shortens the swing and
+        returns the new remaining time; ``inf`` when the swing keeps its time."""
+        w = self.w
+        d_nom = self.r_nom * math.exp(w * self.t_ss_drawn)
+        rel = xi_td - ys
+        if rel * d_nom <= 0.0 or abs(rel) <= abs(d_nom) + _TIMING_TOL_M:
+            return math.inf
+        t = self.phase_t
+        tr = max(_MIN_REMAINING_S, _MIN_SWING_S - t)
+        while tr < t_rem and abs(self._predict_lateral(xhy, ys, tr) - ys) < abs(d_nom):
+            tr += 0.01
+        if tr >= t_rem:
+            return math.inf
+        self._shorten(t + tr)
+        return tr
+
+    def _shorten(self, t_ss: float) -> None:
+        """End the current swing at ``t_ss`` (from lift-off), the foot's progress continuous."""
+        if self.sw_s0 < 0.0:
+            self.sw_s0 = self.phase_t / self.t_ss
+        else:
+            t0 = self.sw_t0
+            self.sw_s0 += (1.0 - self.sw_s0) * (self.phase_t - t0) / (self.t_ss - t0)
+        self.sw_t0 = self.phase_t
+        self.t_ss = t_ss
+        self.phase_dur = t_ss
+
     def _hasten(self, t_rem: float) -> None:
         """Shorten the current swing to land within ``_HASTEN_S`` (not before ``_MIN_SWING_S``)."""
         if t_rem <= _HASTEN_S:
             return
         t_ss = max(_MIN_SWING_S, self.phase_t + _HASTEN_S)
         if t_ss < self.t_ss:
-            self.t_ss = t_ss
-            self.phase_dur = t_ss
+            self._shorten(t_ss)
 
     def _commit(self) -> None:
         """Freeze the target, with this step's placement noise."""
@@ -609,6 +757,14 @@ class BalanceController:
         self.tgt_x += p.placement_sd_x_m * self._g()
         self.tgt_y += p.placement_sd_y_m * self._g()
         self.committed = True
+        # the XcoM at contact that puts it r inside the committed foot after the transfer; the
+        # lateral ankle steers toward it for the rest of the swing
+        w = self.w
+        wd = w * p.double_support_s
+        ed = math.exp(wd)
+        delta = self.tgt_y - self.b.foot_y[self.stance]
+        self.d_td = (self.r_pending - delta * (1.0 - ed) / wd) / ed
+        self.d_td_set = True
 
     def _move_swing(self, s: float) -> None:
         """Swing foot: cosine blend to the target, height ``H sin(pi s)`` (lifts clear at once)."""

@@ -5,7 +5,9 @@ height 0.55 x stature (page), mass 50 to 110 kg (page), foot length 0.152 x stat
 breadth 0.055 x stature (Winter, *Biomechanics and Motor Control of Human Movement*,
 anthropometric segment table). The ankle gain is redrawn until the loop delay the ankle sees
 lies inside 80 % of the page's bound ``arccos(1/k)/(omega sqrt(k^2-1))`` ("inside the delay
-bound above"). Rows the page does not give keep :class:`PilotParams` defaults.
+bound above"). The sideways placement noise is :data:`PLACEMENT_RESIDUAL` of the page's
+step-width SD (the page's figure includes the corrective part, which the model produces itself).
+Rows the page does not give keep :class:`PilotParams` defaults.
 """
 
 from __future__ import annotations
@@ -44,6 +46,14 @@ requests, see :class:`PilotParams`)."""
 
 _BOUND_MARGIN = 0.8
 
+PLACEMENT_RESIDUAL = 0.5
+"""Share of the page's sideways step-width SD that the sampler gives the pilot as motor
+placement noise (``placement_sd_y_m``). The page's 1.5 to 3.5 cm is the step-width variability
+people show, most of which is their own corrective placement on the CoM state (Wang &
+Srinivasan 2014: the CoM state explains most of the variance of lateral foot placement); the
+model adds its corrective part itself, so only the residual (about half the SD, a quarter of
+the variance) is drawn as noise."""
+
 
 def sample_pilot(rng: np.random.Generator, name: str = "pilot") -> PilotParams:
     """One pilot drawn from :data:`POPULATION_RANGES` with ``rng``."""
@@ -63,6 +73,7 @@ def sample_pilot(rng: np.random.Generator, name: str = "pilot") -> PilotParams:
     )
     values = {k: u(k) for k in r if k not in ("stature_m", "mass_kg", "ankle_gain")}
     values["step_width_m"] = max(values["step_width_m"], body.foot_width_m + 0.02)
+    values["placement_sd_y_m"] *= PLACEMENT_RESIDUAL
     base = PilotParams()
     tau = (1.0 - base.prediction_fraction) * values["sensory_delay_s"] + values[
         "neuromuscular_lag_s"
