@@ -82,8 +82,9 @@ class ExperimentSettings:
     follows roughly 1.1 m/s per metre of the pilot's DCM (the reference P1 orbit at 0.23 s
     single supports, scaled by sqrt(h_R/h_H)); the default pilot reaches about 0.2 m of its
     0.25 m intent against the spring, which gives the paper's 0.25 to 0.4 m/s."""
-    walk_hold_steps: int = 16
-    """walk: steps taken leaning."""
+    walk_hold_steps: int = 18
+    """walk: steps taken leaning. The task is to walk at least 1 m; a pilot who cannot see the
+    robot covers about 5.5 cm of robot travel per leaning step, so it holds the lean for 18."""
     walk_start_steps: int = 4
     walk_stop_steps: int = 8
     push_force_n: float = 30.0
