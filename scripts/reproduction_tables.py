@@ -57,7 +57,8 @@ def stat(values: list) -> str:
     v = np.array([x for x in values if x is not None], dtype=float)
     if v.size == 0:
         return "-"
-    sd = f" ± {v.std(ddof=1):.3g}" if v.size > 1 else ""
+    spread = v.std(ddof=1) if v.size > 1 else None
+    sd = "" if spread is None else f" ± {spread:.3g}" if spread > 1e-9 else " ± 0"
     missing = len(values) - v.size
     return f"{v.mean():.3g}{sd}" + (f" ({missing} never)" if missing else "")
 
