@@ -32,7 +32,8 @@ class GaitParams:
     stance foot still leaves 16 % of the weight (32 N) on the other foot by that rule, although
     the stance foot alone could carry it; 15 N would demand the CoP within 7 mm of the stance
     foot's centre. 40 N (20 % of m_R g) accepts any CoP on the stance foot. Measured over 20
-    synthetic pilots stepping in place: 5 falls at 15 N, 2 at 40 N."""
+    synthetic pilots stepping in place (the pilot's first version, which side-stepped more):
+    5 falls at 15 N, 2 at 40 N."""
     min_dsp_s: float = 0.03
     """Shortest robot double support before it may lift a foot, s."""
     min_phase: float = 0.5
