@@ -31,7 +31,8 @@ ROWS = {
     ],
     "walk": [
         ("distance (m)", "distance_m", 1.28),
-        ("robot steps (whole run)", "robot_steps", "10 while walking"),
+        ("robot steps while walking (touch-downs above 0.05 m/s)", "walking_steps", 10),
+        ("robot steps (whole run, in place too)", "robot_steps", None),
         ("top speed (m/s)", "top_speed_mps", 0.36),
         ("final speed, last 1 s (m/s)", "final_speed_mps", None),
         ("assumed-minus-actual step time, mean (ms)", "step_time_error_mean_ms", 34),

@@ -288,3 +288,17 @@ def test_errors_are_clear():
         count_steps(cols, "pilot")
     with pytest.raises(ValueError, match="who must be"):
         steps(columns(1.0), "both")
+
+
+def test_walking_steps_count_only_touchdowns_at_speed():
+    from telelocomotion.metrics import walking_steps
+
+    n = 1000
+    support = np.zeros(n)
+    vx = np.zeros(n)
+    for k, a in enumerate(range(50, 950, 100)):  # nine steps of 50 ticks each
+        support[a : a + 50] = 1 + k % 2
+    vx[400:800] = 0.2  # the touch-downs at ticks 400 .. 750 happen while walking
+    cols = {"t_s": np.arange(n) * 1e-3, "robot.support": support, "robot.com_vx_mps": vx}
+    assert walking_steps(cols) == 4
+    assert walking_steps(cols, min_speed_mps=0.5) == 0

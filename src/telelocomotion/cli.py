@@ -162,7 +162,7 @@ def _comparison_table(results) -> None:
         table.add_column(col, justify="left" if col in ("experiment", "metric") else "right")
     rows = {
         "step-in-place": ["duration_s", "robot_steps", "rms_velocity_mps", "dcm_sync_rmse", "fell"],
-        "walk": ["distance_m", "robot_steps", "top_speed_mps", "final_speed_mps",
+        "walk": ["distance_m", "walking_steps", "robot_steps", "top_speed_mps", "final_speed_mps",
                  "step_time_error_mean_ms", "step_time_error_sd_ms", "fell"],
         "push": ["hmi_force_peak_n", "resync_step", "robot_steps", "fell"],
     }  # fmt: skip

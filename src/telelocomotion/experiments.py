@@ -54,7 +54,7 @@ PAPER: dict[str, dict[str, Any]] = {
     "step-in-place": {"duration_s": 6.0, "robot_steps": 20, "fell": False},
     "walk": {
         "distance_m": 1.28,
-        "robot_steps": 10,
+        "walking_steps": 10,
         "top_speed_mps": 0.36,
         "step_time_error_mean_ms": 34.0,
         "step_time_error_sd_ms": 28.0,
@@ -294,8 +294,11 @@ def run_experiment(
         else None
     )
     metrics = compute_metrics(log.columns, METRIC_NAME[name], push_window, meta=log.metadata)
+    from telelocomotion.metrics import walking_steps
+
     metrics.update(
         {
+            "walking_steps": walking_steps(log.columns),
             "step_time_error_ms": {
                 "mean": metrics.get("step_time_error_mean_ms"),
                 "sd": metrics.get("step_time_error_sd_ms"),
@@ -360,7 +363,7 @@ def with_settings(settings: ExperimentSettings, **changes: Any) -> ExperimentSet
 STUDY_KEYS: dict[str, tuple[str, ...]] = {
     "step-in-place": ("robot_steps", "pilot_steps", "rms_velocity_mps", "dcm_sync_rmse",
                       "step_sync_matched", "hmi_force_peak_n"),
-    "walk": ("distance_m", "robot_steps", "top_speed_mps", "final_speed_mps",
+    "walk": ("distance_m", "walking_steps", "robot_steps", "top_speed_mps", "final_speed_mps",
              "step_time_error_mean_ms", "step_time_error_sd_ms", "dcm_sync_rmse",
              "hmi_force_peak_n"),
     "push": ("hmi_force_peak_n", "resync_step", "robot_steps", "dcm_sync_rmse"),

@@ -211,6 +211,14 @@ def steps(columns: Mapping[str, np.ndarray], who: str = "robot") -> list[Step]:
     return out
 
 
+def walking_steps(columns: Mapping[str, np.ndarray], min_speed_mps: float = 0.05) -> int:
+    """Robot steps taken while walking: touch-downs at which the forward CoM speed exceeds
+    ``min_speed_mps`` (the paper's "10 steps" of the walk counts these, not the steps in place).
+    """
+    vx = _col(columns, "robot.com_vx_mps")
+    return sum(1 for st in steps(columns, "robot") if abs(vx[st.touchdown_index]) > min_speed_mps)
+
+
 def count_steps(columns: Mapping[str, np.ndarray], who: str = "robot") -> int:
     """Number of touch-downs (SSP -> DSP transitions) of ``who`` in the log."""
     return len(steps(columns, who))
