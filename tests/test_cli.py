@@ -156,3 +156,23 @@ def test_an_interrupted_run_leaves_a_readable_log(tmp_path):
     log = read_log(path)
     assert log.complete and len(log.columns["t_s"]) == summary.ticks + 1
     assert log.metadata["pilot"]["kind"] == "prescribed"
+
+
+def test_a_recorded_pilot_replays_from_the_log_or_its_csv(tmp_path):
+    src = tmp_path / "src"
+    assert invoke("run", "step-in-place", "--pilot", "prescribed", "--no-figures",
+                  "--out", src).exit_code == 0  # fmt: skip
+    original = json.loads((src / "metrics.json").read_text())
+    log = src / "stepping_in_place.mcap"
+    csv = tmp_path / "pilot.csv"
+    assert invoke("export", log, "--out", csv).exit_code == 0
+    for i, recording in enumerate((log, csv)):
+        out = tmp_path / f"replay{i}"
+        res = invoke("run", "step-in-place", "--pilot", recording, "--no-figures", "--out", out)
+        assert res.exit_code == 0, res.output
+        m = json.loads((out / "metrics.json").read_text())
+        # The same measurements drive the same controller: the same steps, the same robot.
+        assert m["robot_steps"] == original["robot_steps"] >= 19
+        assert m["distance_m"] == pytest.approx(original["distance_m"], abs=1e-6)
+        pilot = m["parameters"]["pilot"]
+        assert pilot["kind"] == "replay" and pilot["reacts_to_haptics"] is False

@@ -201,7 +201,9 @@ def build_pilot(
             return ReplayPilot.from_csv(choice.log_path)
         from telelocomotion.logs import read_log
 
-        return ReplayPilot.from_columns(read_log(choice.log_path).columns)
+        return ReplayPilot.from_columns(
+            read_log(choice.log_path).columns, source=str(choice.log_path)
+        )
     if choice.kind == "prescribed":
         from telelocomotion.prescribed import PrescribedGait, PrescribedPilot
 

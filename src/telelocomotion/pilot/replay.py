@@ -84,9 +84,18 @@ class ReplayPilot:
     def from_columns(columns: Mapping[str, np.ndarray], source: str = "columns") -> ReplayPilot:
         """From named columns (see :data:`COLUMNS`); extra columns are ignored.
 
+        The project's own logs name the pilot's channels ``pilot.<column>`` (channels.py, and
+        the CSV that ``telelocomotion export`` writes): those names are accepted too.
+
         Raises ``ValueError`` for a missing column, unequal lengths, a non-finite value or a
         time column that does not strictly increase.
         """
+        if "com_x_m" not in columns and "pilot.com_x_m" in columns:
+            columns = {
+                k.removeprefix("pilot."): v
+                for k, v in columns.items()
+                if k.startswith("pilot.") or k == "t_s"
+            }
         missing = [c for c in COLUMNS if c not in columns]
         if missing:
             raise ValueError(f"replay {source}: missing column(s) {missing}")
