@@ -67,6 +67,8 @@ class RobotPlant:
         b = self.params.body
         self._m, self._w, self._h = b.mass_kg, b.omega, b.com_height_m
         self._half_l, self._half_w = 0.5 * b.foot_length_m, 0.5 * b.foot_width_m
+        self._fall_x = self.params.max_step_m + self._half_l
+        self._fall_y = self.params.max_lateral_m
         half = 0.5 * self.params.stance_width_m
         self.t = t0_s
         self.x, self.vx = origin_x_m, 0.0
@@ -113,24 +115,35 @@ class RobotPlant:
         self, dt_s: float, command: RobotCommand, push_n: tuple[float, float] = (0.0, 0.0)
     ) -> RobotState:
         """Apply ``command`` and ``push_n`` (N, world axes, on the CoM) for one tick of ``dt_s``."""
-        positive("dt_s", dt_s)
+        if not dt_s > 0.0 or dt_s == math.inf:
+            positive("dt_s", dt_s)  # raises, naming it
         if self.fell:
             self.t += dt_s
             return self.state()
         fx, fy = push_n
         if not (math.isfinite(fx) and math.isfinite(fy)):
             raise ValueError(f"push_n must be finite, got {push_n!r}")
-        self._transition(command)
+        if command.support is not self.support or self.support is not Support.DOUBLE:
+            self._transition(command)
         x_lo, x_hi, y_lo, y_hi = self.support_box()
-        px = min(x_hi, max(x_lo, command.cop_x_m)) if math.isfinite(command.cop_x_m) else self.x
-        py = min(y_hi, max(y_lo, command.cop_y_m)) if math.isfinite(command.cop_y_m) else self.y
+        cx, cy = command.cop_x_m, command.cop_y_m
+        px = (x_lo if cx < x_lo else x_hi if cx > x_hi else cx) if math.isfinite(cx) else self.x
+        py = (y_lo if cy < y_lo else y_hi if cy > y_hi else cy) if math.isfinite(cy) else self.y
         self.cop_x, self.cop_y = px, py
+        w, m = self._w, self._m
         x0 = self.x
-        self.x, self.vx = exact_tick(self.x, self.vx, self._w, dt_s, px, fx, self._m)
-        self.y, self.vy = exact_tick(self.y, self.vy, self._w, dt_s, py, fy, self._m)
-        self.x_stance += self.x - x0
+        self.x, self.vx = x, vx = exact_tick(x0, self.vx, w, dt_s, px, fx, m)
+        self.y, self.vy = y, vy = exact_tick(self.y, self.vy, w, dt_s, py, fy, m)
+        self.x_stance += x - x0
         self.t += dt_s
-        self._check_fall(x_lo, x_hi, y_lo, y_hi)
+        # The fall rule of the module docstring, about the centre of the support.
+        cxs, cys = 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)
+        if (
+            abs(dcm(x, vx, w) - cxs) > self._fall_x
+            or abs(dcm(y, vy, w) - cys) > self._fall_y
+            or math.hypot(x - cxs, y - cys) > self._h
+        ):
+            self.fell = True
         return self.state()
 
     def _transition(self, c: RobotCommand) -> None:
@@ -162,15 +175,3 @@ class RobotPlant:
         swing = self.feet[1 if self.support is Support.LEFT else 0]
         if math.isfinite(c.swing_x_m) and math.isfinite(c.swing_y_m) and math.isfinite(c.swing_z_m):
             swing[0], swing[1], swing[2] = c.swing_x_m, c.swing_y_m, max(0.0, c.swing_z_m)
-
-    def _check_fall(self, x_lo: float, x_hi: float, y_lo: float, y_hi: float) -> None:
-        cx, cy = 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)
-        xi_x = dcm(self.x, self.vx, self._w)
-        xi_y = dcm(self.y, self.vy, self._w)
-        p = self.params
-        if (
-            abs(xi_x - cx) > p.max_step_m + self._half_l
-            or abs(xi_y - cy) > p.max_lateral_m
-            or math.hypot(self.x - cx, self.y - cy) > self._h
-        ):
-            self.fell = True
