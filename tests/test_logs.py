@@ -321,3 +321,23 @@ def test_export_errors(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "pyarrow", None)
     with pytest.raises(LogError, match="needs pyarrow"):
         export(path, tmp_path / "run.parquet")
+
+
+def test_add_metadata_after_open_is_indexed_and_validated(tmp_path):
+    from mcap.reader import make_reader
+
+    from telelocomotion.logs import LogError, McapSink
+
+    path = tmp_path / "m.mcap"
+    sink = McapSink(path)
+    with pytest.raises(LogError, match="open"):
+        sink.add_metadata("late", {"a": "1"})
+    sink.open(["t_s"], {"experiment": "x"})
+    sink.write(np.zeros((3, 1)))
+    sink.add_metadata("summary", {"ticks": "3"})
+    with pytest.raises(ValueError, match="strings"):
+        sink.add_metadata("bad", {"n": 3})
+    sink.close()
+    with open(path, "rb") as f:
+        records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert records["summary"] == {"ticks": "3"}

@@ -511,6 +511,22 @@ class McapSink:
         assert self._file is not None
         self._file.write(data)
 
+    def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """Append a named MCAP Metadata record to the open log (indexed in the summary at close).
+
+        For what is only known during or after a run (a runtime's summary, its safety events).
+        Raises ``LogError`` when the sink is not open, ``ValueError`` for a non-string name,
+        key or value.
+        """
+        if self._file is None:
+            raise LogError("add_metadata needs an open log")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"metadata name must be a non-empty string, got {name!r}")
+        for k, v in values.items():
+            if not isinstance(k, str) or not isinstance(v, str):
+                raise ValueError(f"metadata {name!r}: keys and values must be strings, got {k!r}")
+        self._add_metadata(name, dict(values))
+
     def _add_metadata(self, name: str, values: dict[str, str]) -> None:
         from mcap import records as r
 

@@ -214,11 +214,9 @@ class Event:
 def _add_mcap_metadata(sink: Any, name: str, values: dict[str, str]) -> bool:
     """Append a named MCAP metadata record to an open :class:`~telelocomotion.logs.McapSink`.
 
-    McapSink writes its metadata at ``open``; a record written later is as valid MCAP (and is
-    indexed in the summary at ``close``), but McapSink has no public method for it yet, so this
-    uses its internal one when present. Returns False when it cannot.
+    Returns False for a sink that has no ``add_metadata`` (a memory sink in tests).
     """
-    add = getattr(sink, "_add_metadata", None)
+    add = getattr(sink, "add_metadata", None)
     if add is None:
         return False
     add(name, values)
