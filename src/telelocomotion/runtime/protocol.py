@@ -538,7 +538,10 @@ class PeerFilter:
     def _check(self, data: bytes, address: Any) -> Decoded | Rejection:
         try:
             host, port = address[0], address[1]
-            host = str(ipaddress.ip_address(host))
+            # Fast path: the socket reports the peer in the same canonical form as the
+            # configured (already canonical) peer_host; anything else is canonicalised first.
+            if host != self.peer_host:
+                host = str(ipaddress.ip_address(host))
         except (TypeError, IndexError, KeyError, ValueError):
             return Rejection(RejectReason.WRONG_PEER, f"unusable address {address!r}")
         if host != self.peer_host or (self.peer_port is not None and port != self.peer_port):
