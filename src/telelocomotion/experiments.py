@@ -20,7 +20,7 @@ import json
 import math
 import platform
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -356,10 +356,6 @@ def _plain(obj: Any) -> Any:
 
     return plain(obj)
 
-
-def with_settings(settings: ExperimentSettings, **changes: Any) -> ExperimentSettings:
-    """A copy of ``settings`` with ``changes``."""
-    return replace(settings, **changes)
 
 
 STUDY_KEYS: dict[str, tuple[str, ...]] = {

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -111,7 +111,6 @@ class RunSummary:
     fell: bool
     faults: int
     interrupted: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 class Simulation:
