@@ -357,7 +357,6 @@ def _plain(obj: Any) -> Any:
     return plain(obj)
 
 
-
 STUDY_KEYS: dict[str, tuple[str, ...]] = {
     "step-in-place": ("robot_steps", "pilot_steps", "rms_velocity_mps", "dcm_sync_rmse",
                       "step_sync_matched", "hmi_force_peak_n"),
