@@ -23,7 +23,7 @@ from telelocomotion.interface import FootState, RobotState, Support
 from telelocomotion.logs import read_log
 from telelocomotion.prescribed import PrescribedPilot
 from telelocomotion.robot import RobotPlant
-from telelocomotion.runner import Simulation
+from telelocomotion.runner import Simulation, matching_plant_params
 from telelocomotion.runtime.config import (
     EmulateHmiConfig,
     EmulateRobotConfig,
@@ -198,7 +198,7 @@ def test_safe_command_lands_a_swinging_robot_and_it_comes_to_rest():
     from telelocomotion.interface import RobotCommand
 
     params = parse_serve_config(_raw()).controller
-    plant = RobotPlant(params.robot_plant_params())
+    plant = RobotPlant(matching_plant_params(params))
     plant.vx, plant.vy = 0.35, 0.1
     (lx, ly, _), (rx, ry, _) = plant.feet
     plant.advance(DT, RobotCommand(lx, ly, Support.LEFT, rx, ry, 0.03))  # lift the right foot

@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 from enum import IntFlag
 
+from telelocomotion._records import to_plain
 from telelocomotion._validate import finite, nonnegative, positive
 from telelocomotion.bilateral import (
     frontal_robot_force_unchecked as frontal_robot_force,
@@ -64,7 +65,6 @@ from telelocomotion.params import HUMAN, TELLO, Body
 from telelocomotion.reference import beginning_of_step_dcm_unchecked as beginning_of_step_dcm
 from telelocomotion.reference import dcm_surrogate_unchecked as dcm_surrogate
 from telelocomotion.reference import reference_at_unchecked as reference_at
-from telelocomotion.robot import RobotParams
 from telelocomotion.step_placement import (
     step_length_closed_loop_unchecked as step_length_closed_loop,
 )
@@ -144,15 +144,9 @@ class ControllerParams:
             nonnegative(name, getattr(self, name))
         finite("dcm_surrogate_gain", self.dcm_surrogate_gain)
 
-    def robot_plant_params(self) -> RobotParams:
-        """Plant parameters that agree with this controller (same body, same step bound)."""
-        return RobotParams(body=self.robot, max_step_m=self.max_step_m)
-
     def as_dict(self) -> dict:
         """Plain JSON types, for logs."""
-        from telelocomotion.runner import _plain
-
-        return _plain(self)
+        return to_plain(self)
 
 
 @dataclass(slots=True)

@@ -27,12 +27,13 @@ from typing import Any
 import numpy as np
 
 from telelocomotion import __version__
+from telelocomotion._records import to_plain
 from telelocomotion._validate import nonnegative, positive
 from telelocomotion.config import ConfigError, apply_overrides
 from telelocomotion.controller import ControllerParams, TelelocomotionController
 from telelocomotion.metrics import compute_metrics
 from telelocomotion.robot import RobotPlant
-from telelocomotion.runner import Push, Simulation
+from telelocomotion.runner import Push, Simulation, matching_plant_params
 
 __all__ = [
     "EXPERIMENTS",
@@ -141,7 +142,7 @@ def validate_config(
     settings = experiment_settings(name, config.get("experiment"))
     ctrl_params = apply_overrides(ControllerParams(), config.get("controller", {}), "controller")
     robot_params = apply_overrides(
-        ctrl_params.robot_plant_params(), config.get("robot", {}), "robot"
+        matching_plant_params(ctrl_params), config.get("robot", {}), "robot"
     )
     if "pilot" in config:
         from telelocomotion.pilot import PilotParams
@@ -352,9 +353,7 @@ def _json_default(value: Any) -> Any:
 
 
 def _plain(obj: Any) -> Any:
-    from telelocomotion.runner import _plain as plain
-
-    return plain(obj)
+    return to_plain(obj)
 
 
 STUDY_KEYS: dict[str, tuple[str, ...]] = {

@@ -20,17 +20,23 @@ from typing import Protocol
 import numpy as np
 
 from telelocomotion import __version__
+from telelocomotion._records import to_plain as _plain
 from telelocomotion._validate import nonnegative, positive
 from telelocomotion.channels import NAMES
-from telelocomotion.controller import TelelocomotionController
+from telelocomotion.controller import ControllerParams, TelelocomotionController
 from telelocomotion.interface import (
     ZERO_HAPTICS,
     HapticCommand,
     InterfaceMeasurement,
 )
-from telelocomotion.robot import RobotPlant
+from telelocomotion.robot import RobotParams, RobotPlant
 
-__all__ = ["MemorySink", "Push", "Simulation", "Sink"]
+__all__ = ["MemorySink", "Push", "Simulation", "Sink", "matching_plant_params"]
+
+
+def matching_plant_params(params: ControllerParams) -> RobotParams:
+    """Plant parameters that agree with a controller's: the same robot body and step bound."""
+    return RobotParams(body=params.robot, max_step_m=params.max_step_m)
 
 
 class Pilot(Protocol):
@@ -136,7 +142,7 @@ class Simulation:
             raise ValueError(f"chunk_ticks must be >= 1, got {chunk_ticks}")
         self.pilot = pilot
         self.controller = controller or TelelocomotionController()
-        self.robot = robot or RobotPlant(self.controller.params.robot_plant_params())
+        self.robot = robot or RobotPlant(matching_plant_params(self.controller.params))
         self.dt = dt_s
         self.pushes = tuple(pushes)
         self.haptics = haptics
@@ -242,16 +248,3 @@ class Simulation:
 
 def _block(rows: list[tuple]) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
-
-
-def _plain(obj: object) -> object:
-    """A dataclass (possibly nested) as plain JSON types."""
-    from dataclasses import fields, is_dataclass
-
-    if is_dataclass(obj):
-        return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, tuple | list):
-        return [_plain(v) for v in obj]
-    if hasattr(obj, "name") and hasattr(obj, "value"):  # enums
-        return obj.name
-    return obj

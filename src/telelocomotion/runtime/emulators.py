@@ -48,6 +48,7 @@ import numpy as np
 from telelocomotion.config import ConfigError
 from telelocomotion.interface import ZERO_HAPTICS, HapticCommand, RobotCommand, Support
 from telelocomotion.robot import RobotPlant
+from telelocomotion.runner import matching_plant_params
 from telelocomotion.runtime.clock import RealtimeClock, gc_paused, session_sequence_start
 from telelocomotion.runtime.config import (
     FaultConfig,
@@ -459,7 +460,7 @@ class RobotEmulator(_Emulator):
         e = config.emulate_robot
         self.settings = e
         self.params = config.controller
-        self.plant = RobotPlant(self.params.robot_plant_params())
+        self.plant = RobotPlant(matching_plant_params(self.params))
         self.pushes = tuple(e.pushes if pushes is None else pushes)
         self.cmd: RobotCommand | None = None
         self.cmd_rx = -math.inf

@@ -692,7 +692,8 @@ class Server:
                 "accept_any_peer_port": lc.accept_any_peer_port,
             }
 
-        from telelocomotion.runner import _plain
+        from telelocomotion._records import to_plain as _plain
+        from telelocomotion.runner import matching_plant_params
 
         return {
             "telelocomotion_version": __version__,
@@ -702,7 +703,7 @@ class Server:
             "rate_hz": cfg.rate_hz,
             "haptics": cfg.haptics,
             "controller": self.params.as_dict(),
-            "robot": _plain(self.params.robot_plant_params()),
+            "robot": _plain(matching_plant_params(self.params)),
             "safety": _plain(self.limits),
             "realtime": _plain(cfg.realtime),
             "links": {"hmi": link(cfg.hmi), "robot": link(cfg.robot)},
