@@ -70,7 +70,13 @@ from telelocomotion.step_placement import (
 )
 from telelocomotion.step_placement import swing_blend_unchecked as swing_blend
 
-__all__ = ["ControllerParams", "ControllerState", "Fault", "TelelocomotionController"]
+__all__ = [
+    "ControllerParams",
+    "ControllerState",
+    "Fault",
+    "TelelocomotionController",
+    "safe_robot_command",
+]
 
 DOUBLE = Support.DOUBLE
 
@@ -458,28 +464,48 @@ class TelelocomotionController:
 
     # ------------------------------------------------------------------ safe reaction
     def _safe(self, r: RobotState, fault: Fault) -> RobotCommand:
-        """Zero haptics (by the caller) and the robot to double support, CoP on its DCM."""
-        s, p = self.state, self.params
+        """Zero haptics (by the caller); the robot to :func:`safe_robot_command`."""
+        s = self.state
         s.f_ff = s.f_fb = s.f_y = 0.0
         if not self._robot_ok(r):
             # Nothing sensible to command: hold double support at the last good CoP.
             s.robot_support = Support.DOUBLE
             return RobotCommand(s.cop_cmd_x, s.cop_cmd_y, Support.DOUBLE)
-        wr = self._wr
-        xi_x = dcm(r.com_x_m, r.com_vx_mps, wr)
-        xi_y = dcm(r.com_y_m, r.com_vy_mps, wr)
-        s.cop_cmd_x, s.cop_cmd_y = xi_x, xi_y
-        if s.robot_support is Support.DOUBLE or r.fell:
-            s.robot_support = Support.DOUBLE
-            return RobotCommand(xi_x, xi_y, Support.DOUBLE)
-        # In single support: put the swing foot down now, under the robot's capture point
-        # (steplengtheqfinal with a standing reference), at its current width.
-        stance = s.robot_support.stance
-        foot, swing = r.foot(stance), r.foot(stance.other)
-        ell = step_length_closed_loop(
-            xi_x - foot.x_m, 0.0, self._hr, self._hh, r.com_vx_mps, p.assumed_dsp_s, p.max_step_m
-        )
+        cmd = safe_robot_command(r, self.params)
+        s.cop_cmd_x, s.cop_cmd_y = cmd.cop_x_m, cmd.cop_y_m
+        stance = r.support.stance
+        if stance is not None and not r.fell:  # the swing foot is being put down
+            s.robot_dsp_start_t = r.t_s
+            s.robot_mid_y = 0.5 * (r.foot(stance).y_m + cmd.swing_y_m)
         s.robot_support = Support.DOUBLE
-        s.robot_dsp_start_t = r.t_s
-        s.robot_mid_y = 0.5 * (foot.y_m + swing.y_m)
-        return RobotCommand(xi_x, xi_y, Support.DOUBLE, foot.x_m + ell, swing.y_m, 0.0)
+        return cmd
+
+
+def safe_robot_command(r: RobotState, params: ControllerParams) -> RobotCommand:
+    """The robot's safe behaviour, from its own state alone: double support, CoP on its DCM.
+
+    In double support (or fallen): ``RobotCommand(xi_x, xi_y, DOUBLE)`` with
+    ``xi = x + v / omega_R``, the capture point; the robot saturates the CoP to its support. In
+    single support the swing foot is put down now, at the stance foot plus the step that captures
+    the robot with a standing reference (``steplengtheqfinal``, saturated to ``max_step_m``), at
+    its current width. The controller's fault path and the runtime's hold both use it.
+    """
+    w = params.robot.omega
+    xi_x = dcm(r.com_x_m, r.com_vx_mps, w)
+    xi_y = dcm(r.com_y_m, r.com_vy_mps, w)
+    if not (math.isfinite(xi_x) and math.isfinite(xi_y)):
+        return RobotCommand(r.cop_x_m, r.cop_y_m, Support.DOUBLE)
+    stance = r.support.stance
+    if stance is None or r.fell:
+        return RobotCommand(xi_x, xi_y, Support.DOUBLE)
+    foot, swing = r.foot(stance), r.foot(stance.other)
+    ell = step_length_closed_loop(
+        xi_x - foot.x_m,
+        0.0,
+        params.robot.com_height_m,
+        params.human.com_height_m,
+        r.com_vx_mps,
+        params.assumed_dsp_s,
+        params.max_step_m,
+    )
+    return RobotCommand(xi_x, xi_y, Support.DOUBLE, foot.x_m + ell, swing.y_m, 0.0)

@@ -59,7 +59,10 @@ import numpy as np
 from telelocomotion import __version__
 from telelocomotion.channels import NAMES
 from telelocomotion.config import ConfigError
-from telelocomotion.controller import ControllerParams, TelelocomotionController
+from telelocomotion.controller import (
+    TelelocomotionController,
+    safe_robot_command,
+)
 from telelocomotion.interface import (
     ZERO_HAPTICS,
     InterfaceMeasurement,
@@ -67,7 +70,6 @@ from telelocomotion.interface import (
     RobotState,
     Support,
 )
-from telelocomotion.lipm import dcm_unchecked
 from telelocomotion.runtime.clock import (
     ClockStats,
     RealtimeClock,
@@ -92,7 +94,6 @@ from telelocomotion.runtime.safety import (
     safety_step,
 )
 from telelocomotion.runtime.transport import TransportStats, UdpEndpoint
-from telelocomotion.step_placement import step_length_closed_loop_unchecked
 
 __all__ = [
     "LOG_CHANNELS",
@@ -154,36 +155,6 @@ _QUIET_CAUSES = frozenset({Cause.SLEW_LIMIT, Cause.MAGNITUDE_LIMIT})
 _MAX_EVENTS = 20_000
 _HEARTBEAT_S = 0.1
 _MAX_RAMP_OUT_S = 1.0
-
-
-def safe_robot_command(r: RobotState, params: ControllerParams) -> RobotCommand:
-    """The robot's safe behaviour, from its state alone: hold double support, CoP on the DCM.
-
-    In double support: ``RobotCommand(xi_x, xi_y, DOUBLE)`` with ``xi = x + v / omega_R`` (the
-    capture point; the robot saturates the CoP to its support). In single support the swing foot
-    is put down first, at the stance foot plus the step that captures the robot with a standing
-    reference (``steplengtheqfinal``, saturated to ``max_step_m``), at its current width: the
-    same reaction as the controller's own fault path, computed here without touching it.
-    """
-    w = params.robot.omega
-    xi_x = dcm_unchecked(r.com_x_m, r.com_vx_mps, w)
-    xi_y = dcm_unchecked(r.com_y_m, r.com_vy_mps, w)
-    if not (math.isfinite(xi_x) and math.isfinite(xi_y)):
-        return RobotCommand(r.cop_x_m, r.cop_y_m, Support.DOUBLE)
-    stance = r.support.stance
-    if stance is None or r.fell:
-        return RobotCommand(xi_x, xi_y, Support.DOUBLE)
-    foot, swing = r.foot(stance), r.foot(stance.other)
-    ell = step_length_closed_loop_unchecked(
-        xi_x - foot.x_m,
-        0.0,
-        params.robot.com_height_m,
-        params.human.com_height_m,
-        r.com_vx_mps,
-        params.assumed_dsp_s,
-        params.max_step_m,
-    )
-    return RobotCommand(xi_x, xi_y, Support.DOUBLE, foot.x_m + ell, swing.y_m, 0.0)
 
 
 @dataclass(frozen=True)
