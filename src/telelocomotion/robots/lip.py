@@ -6,6 +6,12 @@ swing-leg dynamics ignored (the swing foot is where it is commanded to be).
 
 - **CoP saturation.** The commanded CoP is clipped to the set ``U`` of ``hybriddyn``: the stance
   foot's rectangle (length x width) in single support, the box spanning both feet in double.
+  With ``RobotParams.double_support_cop = "hull"`` the double-support CoP is instead projected
+  (Euclidean nearest point, :func:`laws.support.project`) onto the convex hull of both feet's
+  rectangles, the CoPs a real pair of feet can realise: with staggered narrow feet (line feet,
+  walking) the box's corners lie far outside that hull, and a LIP that uses them stands where a
+  body with legs (``robots/mujoco/``) cannot. A non-finite commanded coordinate is the CoM's,
+  as in the box, and then projected.
 - **Integration.** Each plane is integrated exactly over the tick with :func:`lipm.exact_tick`
   (``LIPeqmain`` with the push as ``F_ext`` of ``robotCoMdyn``).
 - **Transitions.** DSP -> SSP when the command names a stance foot (the other foot lifts).
@@ -16,10 +22,13 @@ swing-leg dynamics ignored (the swing foot is where it is commanded to be).
 - **Foot loads.** Vertical dynamics are ignored, so the feet carry the robot's weight ``m g``:
   all of it on the stance foot in single support, shared by the lever rule on the applied CoP
   in double support (``lever_rule_loads``, equations.md section 4); what load cells would read.
+  The same rule, on the frontal CoP alone, in both ``double_support_cop`` modes (the hull lies
+  inside the box, so the loads stay in ``[0, m g]`` and sum to ``m g``).
 - **Falling.** The robot has fallen when its DCM leaves the region that one maximum step could
   still capture: ``|xi_x - c_x| > max_step_m + l_f/2`` or ``|xi_y - c_y| > max_lateral_m``, with
   ``c`` the centre of the current support, or when the CoM strays further than ``h`` from it
   (the leg would be past 45 degrees). Once fallen, the state freezes and ``fell`` stays true.
+  The centre is the box's in both ``double_support_cop`` modes: the option changes the CoP only.
 """
 
 from __future__ import annotations
@@ -31,10 +40,14 @@ from telelocomotion._records import to_plain
 from telelocomotion._validate import positive
 from telelocomotion.laws.gait import lever_rule_loads
 from telelocomotion.laws.lipm import dcm, discrete_map, exact_tick
+from telelocomotion.laws.support import Polygon, convex_hull, project, support_polygon
 from telelocomotion.params import TELLO, Body
 from telelocomotion.ports import FootState, ReducedModel, RobotCommand, RobotState, Support
 
-__all__ = ["RobotParams", "RobotPlant"]
+__all__ = ["DOUBLE_SUPPORT_COPS", "RobotParams", "RobotPlant"]
+
+DOUBLE_SUPPORT_COPS = ("box", "hull")
+"""The double-support CoP sets ``RobotParams.double_support_cop`` chooses from."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +61,13 @@ class RobotParams:
     """Longest step the robot can take, m (lab saturation of ``steplengtheqfinal``)."""
     max_lateral_m: float = 0.30
     """Largest frontal DCM offset a crossover or side step could still capture, m."""
+    double_support_cop: str = "box"
+    """Where the plant puts a double-support CoP (the module docstring's CoP saturation):
+    ``"box"``, clipped to the box spanning both feet (the paper's ``U`` of ``hybriddyn``, the
+    default), or ``"hull"``, projected onto the convex hull of both feet's rectangles (what a
+    real pair of feet can realise; the line-foot LIP as a surrogate of the full body,
+    ``examples/lip-line-feet.toml``). Single support is the stance foot's rectangle in both.
+    The batch engine runs ``"box"`` only."""
 
     def reduced_model(self) -> ReducedModel:
         """The controller's model of this plant: its own body and step bound."""
@@ -57,6 +77,11 @@ class RobotParams:
         positive("stance_width_m", self.stance_width_m)
         positive("max_step_m", self.max_step_m)
         positive("max_lateral_m", self.max_lateral_m)
+        if self.double_support_cop not in DOUBLE_SUPPORT_COPS:
+            raise ValueError(
+                f"double_support_cop must be one of {DOUBLE_SUPPORT_COPS}, "
+                f"got {self.double_support_cop!r}"
+            )
 
 
 class RobotPlant:
@@ -77,6 +102,9 @@ class RobotPlant:
         self._half_l, self._half_w = 0.5 * b.foot_length_m, 0.5 * b.foot_width_m
         self._fall_x = self.params.max_step_m + self._half_l
         self._fall_y = self.params.max_lateral_m
+        self._hull = self.params.double_support_cop == "hull"
+        self._hull_feet: tuple[float, float, float, float] | None = None
+        self._hull_polygon: Polygon = ()
         half = 0.5 * self.params.stance_width_m
         self.t = t0_s
         self.x, self.vx = origin_x_m, 0.0
@@ -135,6 +163,25 @@ class RobotPlant:
         fx, fy, _ = self.feet[0 if s is Support.LEFT else 1]
         return fx - hl, fx + hl, fy - hw, fy + hw
 
+    def support_polygon(self) -> Polygon:
+        """The CoPs this plant realises now, as a counter-clockwise polygon (world frame,
+        :mod:`laws.support`): the stance foot's rectangle in single support; in double support
+        the box :meth:`support_box` (``"box"``) or the convex hull of both feet (``"hull"``)."""
+        if self._hull and self.support is Support.DOUBLE:
+            return self._double_support_hull()
+        x_lo, x_hi, y_lo, y_hi = self.support_box()
+        return convex_hull(((x_lo, y_lo), (x_hi, y_lo), (x_hi, y_hi), (x_lo, y_hi)))
+
+    def _double_support_hull(self) -> Polygon:
+        """The convex hull of both feet's rectangles, kept while the feet stay (they do not
+        move in double support)."""
+        (lx, ly, _), (rx, ry, _) = self.feet
+        key = (lx, ly, rx, ry)
+        if key != self._hull_feet:
+            self._hull_feet = key
+            self._hull_polygon = support_polygon(((lx, ly), (rx, ry)), self._half_l, self._half_w)
+        return self._hull_polygon
+
     # ------------------------------------------------------------------ dynamics
     def advance(
         self, dt_s: float, command: RobotCommand, push_n: tuple[float, float] = (0.0, 0.0)
@@ -152,8 +199,15 @@ class RobotPlant:
             self._transition(command)
         x_lo, x_hi, y_lo, y_hi = self.support_box()
         cx, cy = command.cop_x_m, command.cop_y_m
-        px = (x_lo if cx < x_lo else x_hi if cx > x_hi else cx) if math.isfinite(cx) else self.x
-        py = (y_lo if cy < y_lo else y_hi if cy > y_hi else cy) if math.isfinite(cy) else self.y
+        if self._hull and self.support is Support.DOUBLE:
+            px, py = project(
+                self._double_support_hull(),
+                cx if math.isfinite(cx) else self.x,
+                cy if math.isfinite(cy) else self.y,
+            )
+        else:
+            px = (x_lo if cx < x_lo else x_hi if cx > x_hi else cx) if math.isfinite(cx) else self.x
+            py = (y_lo if cy < y_lo else y_hi if cy > y_hi else cy) if math.isfinite(cy) else self.y
         self.cop_x, self.cop_y = px, py
         w, m = self._w, self._m
         x0 = self.x

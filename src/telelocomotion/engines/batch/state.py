@@ -283,6 +283,12 @@ def namespace(row: np.ndarray) -> SimpleNamespace:
 
 def plant_params(plant: RobotPlant) -> np.ndarray:
     """The constant row of a :class:`RobotPlant` (read from the plant)."""
+    if plant.params.double_support_cop != "box":
+        raise ValueError(
+            f"the batch engine does not port RobotParams.double_support_cop = "
+            f"{plant.params.double_support_cop!r} (the CoP in the feet's hull): run this plant "
+            "with the reference engine"
+        )
     p = plant
     return np.array([p._m, p._w, p._h, p._weight, p._half_l, p._half_w, p._fall_x, p._fall_y])
 
