@@ -401,3 +401,15 @@ def test_the_line_foot_lift_shift_is_refused_with_a_clear_error():
         controller_params(on)
     off = ControllerParams(balance=BalanceParams(enabled=False, refused_lift_shift_s=0.1))
     assert controller_params(off).shape == controller_params(ControllerParams()).shape
+
+
+def test_the_hull_double_support_cop_is_refused_with_a_clear_error():
+    """RobotParams.double_support_cop = "hull" (the CoP in the feet's hull, laws/support.py) is
+    a reference-plant option the batch engine does not port; the box, the default, runs."""
+    from telelocomotion.robots.lip import RobotParams
+
+    with pytest.raises(ValueError, match=r"does not port RobotParams\.double_support_cop = 'hull'"):
+        st.plant_params(RobotPlant(RobotParams(double_support_cop="hull")))
+    box = st.plant_params(RobotPlant(RobotParams(double_support_cop="box")))
+    assert box.tobytes() == st.plant_params(RobotPlant()).tobytes()
+    assert box.shape == (st.N_PLANT_PARAMS,)

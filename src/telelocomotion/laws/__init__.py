@@ -7,6 +7,8 @@
 - :mod:`.hlip`: H-LIP step-to-step dynamics;
 - :mod:`.gait`: the contact detector and the lever rule that the gait state machines (in the
   controller) use.
+- :mod:`.support`: the support polygon of the feet and the projection of a CoP onto it (the
+  LIP plant's ``double_support_cop = "hull"``; not kernels: it takes tuples of points).
 
 Each law is one kernel under its plain name (``lipm.dcm``): floats in, floats out, no checks, no
 raise, so that numba compiles it as it is. Its checked form is :mod:`.checked` ``.<name>``
