@@ -18,7 +18,8 @@ from telelocomotion.ports import FootState, RobotState, Side, Support
 
 LINE_FEET = {"robot": {"body": {"foot_width_m": 0.002}},
              "controller": {"balance": {"capture_margin_m": 0.04}}}  # fmt: skip
-"""``examples/lip-line-feet.toml``: the LIP plant with the full body's line feet."""
+"""The LIP plant with the full body's line feet and capture margin, its double support the box
+(the paper's ``U``; ``examples/lip-line-feet.toml`` now also sets the hull and the rule)."""
 
 
 SHIFT_S = 0.1

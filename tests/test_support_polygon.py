@@ -169,8 +169,8 @@ LINE_FEET = {
     "robot": {"body": {"foot_width_m": 0.002}},
     "controller": {"balance": {"capture_margin_m": 0.04, "refused_lift_shift_s": 0.1}},
 }
-"""The line-foot LIP walk the finding was measured on (``examples/lip-line-feet.toml`` with the
-full body's ``refused_lift_shift_s``), less its ``double_support_cop``."""
+"""The line-foot LIP walk the finding was measured on (``examples/lip-line-feet.toml``), less its
+``double_support_cop``."""
 
 
 def _config(mode: str) -> dict:
@@ -319,7 +319,9 @@ def test_the_option_is_validated_and_set_from_robot_in_a_config():
 
 
 def test_the_line_foot_example_runs_the_hull():
-    """``examples/lip-line-feet.toml``: line feet, the CoP in their hull."""
+    """``examples/lip-line-feet.toml``: line feet, the CoP in their hull, the full body's
+    controller settings (``FULL_BODY_CONTROLLER``), the same as the finding's walk."""
+    from telelocomotion.robots.mujoco.config import FULL_BODY_CONTROLLER
     from telelocomotion.experiments.run import validate_config
 
     cfg = load_toml(Path(__file__).resolve().parents[1] / "examples" / "lip-line-feet.toml")
@@ -327,7 +329,9 @@ def test_the_line_foot_example_runs_the_hull():
     assert robot == dataclasses.replace(
         RobotParams(), body=RobotParams().body.with_(foot_width_m=0.002), double_support_cop="hull"
     )
-    assert ctrl.balance.capture_margin_m == 0.04
+    for key, value in FULL_BODY_CONTROLLER["balance"].items():
+        assert getattr(ctrl.balance, key) == value
+    assert cfg["controller"] == LINE_FEET["controller"]
 
 
 # ---- the finding ---------------------------------------------------------------------------------
