@@ -76,6 +76,7 @@ from telelocomotion.laws.step_placement import (
     support_exit,
     swing_blend,
 )
+from telelocomotion.laws.support import lift_cop, project, support_polygon
 from telelocomotion.params import HUMAN, TELLO, Body
 from telelocomotion.ports import (
     ZERO_HAPTICS,
@@ -111,6 +112,12 @@ OWN_STEP_EXIT_X_M = 0.10
 own, m. A walking robot's DCM runs ahead of its front toe by up to ``v/omega_R`` (0.085 m at
 the paper's 0.36 m/s) in every double support, and the pilot's next lift comes within tens of
 ms; only a DCM further out than that needs a step of the robot's own."""
+
+
+PLAN_DT_S = 0.02
+PLAN_HORIZON_S = 0.3
+"""The times ``BalanceParams.plan_lift_cop`` tries, s: 0.02, 0.04, ... 0.30 (longer than the
+default pilot's 0.07 s double support and 0.23 s single support together)."""
 
 
 class Fault(IntFlag):
@@ -187,6 +194,23 @@ class BalanceParams:
     instead of the robot waiting while its sagittal DCM runs off. None: off (the default; the
     LIP's runs are unchanged); 0.1 for the full body (``robots/mujoco/config.py``).
     ``docs/reproduction.md``, "Round seven", gives the measurements."""
+
+    plan_lift_cop: bool = False
+    """Line feet (issue 9, round eight): in double support the CoP command is kept to the
+    CoPs the two feet can realise (the convex hull of their soles, ``laws.support``: the
+    command clipped to the hull's box, then projected onto it), and, while the pilot stands on
+    one foot and the robot's lift onto the matching foot is refused (:meth:`_can_lift` or
+    :meth:`_sagittal_reach_ok`), it is the CoP of the hull that makes that lift admissible
+    soonest, on both axes at once (:func:`~telelocomotion.laws.support.lift_cop`, within
+    :data:`PLAN_HORIZON_S`; nearest the laws' command among those): the frontal DCM within
+    :data:`REACH_SHARE` of the distance :meth:`_can_lift` admits, the sagittal within
+    :data:`REACH_SHARE` of what :meth:`_sagittal_reach_ok` admits. With staggered line feet a
+    CoP that moves the DCM sideways moves it forward or back too, so the two planes' laws,
+    each clipped on its own axis, ask for CoPs no pair of feet has, and the robot waits in
+    double support while its sagittal DCM runs ahead. It acts after
+    ``refused_lift_shift_s`` and overrides it when it finds a CoP. False: off (the default;
+    the LIP's runs are unchanged); True for the full body (``robots/mujoco/config.py``).
+    ``docs/reproduction.md``, "Round eight", gives the measurements."""
 
     def __post_init__(self) -> None:
         finite("capture_margin_m", self.capture_margin_m)
@@ -737,6 +761,13 @@ class TelelocomotionController:
             cop_y = guarded_cop(cop_y, xi_yr + mid_y, lo, hi, bal.capture_margin_m)
         if shift_to is not None:
             cop_y = self._shift_cop(r, shift_to, cop_y)
+        if (
+            bal is not None
+            and bal.plan_lift_cop
+            and support is DOUBLE
+            and s.robot_support is DOUBLE
+        ):
+            cop_x, cop_y = self._plan_cop(r, cop_x, cop_y)
         # ---------------- step placement and swing foot (steplengtheqfinal, section 5)
         swing_x = swing_y = swing_z = 0.0
         if in_ssp:
@@ -886,6 +917,39 @@ class TelelocomotionController:
         edge = lifted.y_m + side * self._half_w
         p = side * min(side * p, side * edge)
         return p if side * p > side * cop_y else cop_y
+
+    def _plan_cop(self, r: RobotState, cop_x: float, cop_y: float) -> tuple[float, float]:
+        """BalanceParams.plan_lift_cop: the double-support CoP command (world frame, m) on the
+        hull of the reported feet; while a pilot lift is pending and the robot's is refused,
+        the hull's CoP that makes it admissible soonest (:func:`laws.support.lift_cop`)."""
+        bal, s = self._bal, self.state
+        assert bal is not None
+        hl, hw, w = self._half_l, self._half_w, self._wr
+        rl, rr = r.left, r.right
+        poly = support_polygon(((rl.x_m, rl.y_m), (rr.x_m, rr.y_m)), hl, hw)
+        xs, ys = [v[0] for v in poly], [v[1] for v in poly]
+        cx = min(max(cop_x, min(xs)), max(xs))
+        cy = min(max(cop_y, min(ys)), max(ys))
+        stance = s.pilot_support.stance
+        if (
+            stance is not None
+            and s.pilot_step_pending
+            and not (self._can_lift(r, stance) and self._sagittal_reach_ok(r, stance))
+        ):
+            foot, lifted = r.foot(stance), r.foot(stance.other)
+            side = 1.0 if lifted.y_m > foot.y_m else -1.0
+            shrink = math.exp(-w * bal.own_step_time_s)
+            d_y = (REACH_SHARE * bal.max_step_width_m + hw - bal.capture_margin_m) * shrink
+            d_x = REACH_SHARE * self._max_step * shrink
+            y0, y1 = foot.y_m, foot.y_m + side * REACH_SHARE * d_y
+            plan = lift_cop(
+                poly, dcm(r.com_x_m, r.com_vx_mps, w), dcm(r.com_y_m, r.com_vy_mps, w),
+                (foot.x_m - d_x, foot.x_m + d_x), (min(y0, y1), max(y0, y1)), w, cx, cy,
+                PLAN_DT_S, PLAN_HORIZON_S,
+            )  # fmt: skip
+            if plan is not None:
+                return plan[0]
+        return project(poly, cx, cy)
 
     def _sagittal_reach_ok(self, r: RobotState, stance: Side) -> bool:
         """Whether a step on ``stance`` can still catch the sagittal DCM (BalanceParams).

@@ -13,7 +13,10 @@ spans both feet; it contains the hull, and with feet that are staggered (walking
 - :func:`support_polygon`: the hull of the feet's rectangles (one foot: its rectangle);
 - :func:`contains`: the point-in-polygon test, with a distance tolerance;
 - :func:`project`: the Euclidean projection onto the polygon (the nearest point; a point
-  inside is returned unchanged).
+  inside is returned unchanged);
+- :func:`clip_to_box`: the part of a polygon inside an axis-aligned box;
+- :func:`lift_cop`: the CoP in the polygon that brings the DCM into a box soonest (a
+  double support's CoP for the lift that follows it, ``BalanceParams.plan_lift_cop``).
 
 A **polygon** is a tuple of ``(x, y)`` vertices in counter-clockwise order, without repeated
 or collinear vertices. A degenerate support (zero width and length, feet in line with zero
@@ -28,10 +31,11 @@ no numpy: the LIP plant calls :func:`project` on every double-support tick.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 
-__all__ = ["Point", "Polygon", "contains", "convex_hull", "foot_corners", "project",
-           "support_polygon"]  # fmt: skip
+__all__ = ["Point", "Polygon", "clip_to_box", "contains", "convex_hull", "foot_corners",
+           "lift_cop", "project", "support_polygon"]  # fmt: skip
 
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
@@ -170,3 +174,68 @@ def project(polygon: Polygon, x: float, y: float) -> Point:
         if d2 < best_d2:
             best, best_d2 = q, d2
     return best
+
+
+def clip_to_box(polygon: Polygon, x_lo: float, x_hi: float, y_lo: float, y_hi: float) -> Polygon:
+    """The part of the convex ``polygon`` inside the box ``[x_lo, x_hi] x [y_lo, y_hi]``, as a
+    polygon (Sutherland-Hodgman against the box's four sides, then :func:`convex_hull` to drop
+    the repeated and collinear vertices the cuts leave); ``()`` if they do not meet. A segment
+    or a point clips as the polygon it is."""
+    pts = list(polygon)
+    for axis, bound, keep_above in ((0, x_lo, True), (0, x_hi, False), (1, y_lo, True),
+                                    (1, y_hi, False)):  # fmt: skip
+        n = len(pts)
+        if n == 0:
+            return ()
+        out = []
+        for i in range(n):
+            a, b = pts[i], pts[i + 1 - n]
+            a_in = a[axis] >= bound if keep_above else a[axis] <= bound
+            b_in = b[axis] >= bound if keep_above else b[axis] <= bound
+            if a_in:
+                out.append(a)
+            if a_in != b_in:  # the edge crosses the side: a[axis] != b[axis]
+                u = (bound - a[axis]) / (b[axis] - a[axis])
+                q = (a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))
+                out.append((bound, q[1]) if axis == 0 else (q[0], bound))
+        pts = out
+    return convex_hull(pts) if pts else ()
+
+
+def lift_cop(
+    polygon: Polygon,
+    xi_x_m: float,
+    xi_y_m: float,
+    band_x: tuple[float, float],
+    band_y: tuple[float, float],
+    omega: float,
+    cop_x_m: float,
+    cop_y_m: float,
+    dt_s: float,
+    horizon_s: float,
+) -> tuple[Point, float] | None:
+    """The CoP, held in ``polygon``, that brings the DCM into ``band_x x band_y`` soonest, and
+    that time: ``((p_x, p_y), tau)``, or None if no CoP does within ``horizon_s``.
+
+    With the CoP held at ``p``, ``xi(tau) = p + (xi - p) e^{omega tau}`` on each axis (the
+    solution of ``xi_dot = omega (xi - p)``, from ``LIPeqmain``; equations.md section 1), so
+    ``xi(tau)`` lies in ``[a, b]`` exactly when ``p`` lies between ``(a - xi e) / (1 - e)`` and
+    ``(b - xi e) / (1 - e)``, ``e = e^{omega tau}``: a box of CoPs for each ``tau``. The first
+    ``tau = k dt_s`` (``k = 1, 2, ...``) whose box meets ``polygon`` is returned, with the point
+    of that meeting (:func:`clip_to_box`) nearest the commanded ``(cop_x_m, cop_y_m)``
+    (:func:`project`): of the CoPs that are soonest, the one that departs least from the
+    command. Both axes at once: with staggered narrow feet a CoP that moves the DCM sideways
+    moves it forward too, so the axes cannot be saturated one at a time. The bands must be
+    ordered (``lo <= hi``); ``dt_s`` and ``horizon_s`` positive.
+    """
+    (ax, bx), (ay, by) = band_x, band_y
+    k_max = int(horizon_s / dt_s + 1e-9)
+    for k in range(1, k_max + 1):
+        e = math.exp(omega * k * dt_s)
+        g = 1.0 / (1.0 - e)  # < 0: the band's ends swap
+        x0, x1 = (bx - xi_x_m * e) * g, (ax - xi_x_m * e) * g
+        y0, y1 = (by - xi_y_m * e) * g, (ay - xi_y_m * e) * g
+        meet = clip_to_box(polygon, x0, x1, y0, y1)
+        if meet:
+            return project(meet, cop_x_m, cop_y_m), k * dt_s
+    return None

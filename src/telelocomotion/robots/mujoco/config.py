@@ -28,7 +28,12 @@ ROBOTS = ("lip", "mujoco")
 """The robots ``--robot`` chooses from: the paper's reduced-order plant, or the full body."""
 
 FULL_BODY_CONTROLLER: dict[str, Any] = {
-    "balance": {"capture_margin_m": 0.04, "refused_lift_shift_s": 0.1},
+    "balance": {
+        "capture_margin_m": 0.04,
+        "refused_lift_shift_s": 0.1,
+        "max_lift_wait_s": 0.03,
+        "plan_lift_cop": True,
+    },
     # The lateral capture placement aims the predicted frontal DCM 4 cm (not 2 cm) inside the
     # double support: the full body lands later than the LIP (its foot has to travel) and its
     # CoP lags the command, so the DCM it reaches is further out than the LIP's prediction.
@@ -40,6 +45,12 @@ FULL_BODY_CONTROLLER: dict[str, Any] = {
     # sagittal DCM runs off. Over 20 seeds against round six's default: walk 9/20 falls
     # against 11/20 (1.01 m against 0.91 m), push 0/20 and sideways push 1/20 as before,
     # stepping in place 0/20 (docs/reproduction.md, "Round seven").
+    # "max_lift_wait_s" (issue 9, round eight): the full body unloads a foot itself once its
+    # lift is commanded (its load ramped out over ``[robot.wbc] load_ramp_s``, 20 ms), so the
+    # controller waits at most 30 ms for the lever-rule unload, not the LIP's 150 ms; each
+    # wait left the sagittal DCM running ahead in double support. "plan_lift_cop" (round
+    # eight): the double-support CoP on the feet's hull, and a refused lift made admissible on
+    # both axes at once. Measurements in docs/reproduction.md, "Round eight".
 }
 
 
