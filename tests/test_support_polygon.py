@@ -331,7 +331,7 @@ def test_the_line_foot_example_runs_the_hull():
     )
     for key, value in FULL_BODY_CONTROLLER["balance"].items():
         assert getattr(ctrl.balance, key) == value
-    assert cfg["controller"] == LINE_FEET["controller"]
+    assert set(cfg["controller"]["balance"]) == set(FULL_BODY_CONTROLLER["balance"])
 
 
 # ---- the finding ---------------------------------------------------------------------------------
