@@ -91,8 +91,8 @@ def test_a_dcm_outside_the_support_on_the_far_side_gets_no_lift_cop():
     feet = ((0.0, 0.1), (0.0, -0.1))  # stance: the first; the lifted foot at y = -0.1
     poly = support_polygon(feet, 0.03, 0.001)
     assert lift_cop(poly, 0.0, -0.15, (-0.1, 0.1), (0.05, 0.1), OMEGA, 0.0, 0.0, 0.02, 0.3) is None
-    # inside the support, toward the lifted foot: the CoP goes beyond it, to the lifted foot
-    (px, py), tau = lift_cop(poly, 0.0, -0.02, (-0.1, 0.1), (0.05, 0.1), OMEGA, 0.0, 0.0,
+    # inside the support, nearer the lifted foot: the CoP lies beyond the DCM, toward that foot
+    (_, py), tau = lift_cop(poly, 0.0, -0.02, (-0.1, 0.1), (0.05, 0.1), OMEGA, 0.0, 0.0,
                              0.02, 0.3)  # fmt: skip
     assert py < -0.02 and tau <= 0.3
 

@@ -321,8 +321,8 @@ def test_the_option_is_validated_and_set_from_robot_in_a_config():
 def test_the_line_foot_example_runs_the_hull():
     """``examples/lip-line-feet.toml``: line feet, the CoP in their hull, the full body's
     controller settings (``FULL_BODY_CONTROLLER``), the same as the finding's walk."""
-    from telelocomotion.robots.mujoco.config import FULL_BODY_CONTROLLER
     from telelocomotion.experiments.run import validate_config
+    from telelocomotion.robots.mujoco.config import FULL_BODY_CONTROLLER
 
     cfg = load_toml(Path(__file__).resolve().parents[1] / "examples" / "lip-line-feet.toml")
     _, ctrl, robot = validate_config("walk", cfg)
