@@ -203,3 +203,83 @@ def test_the_shipped_force_config_is_the_class_default():
     cfg = tomllib.loads(Path("examples/fullbody-force.toml").read_text())
     _, _, rp = validate_config("walk", cfg, "mujoco")
     assert rp == MujocoRobotParams()
+
+
+def test_tsid_qp_assembly_is_the_dense_assembly_bit_for_bit(monkeypatch):
+    """The robot's QP (:class:`TsidQP`: preallocated arrays, the cost's exact terms added on
+    their nonzero entries only) is the dense assembly of :func:`solve_tsid_dense`, bit for bit:
+    the same Hessian, gradient and solution, in double and single support."""
+    import telelocomotion.robots.mujoco.robot as robot_mod
+    from telelocomotion.robots.mujoco import tsid as tsid_mod
+
+    terms: list = []
+
+    class Recording(tsid_mod.TsidQP):  # keeps each term as the dense rows on the whole x
+        def _dense(self, rows: int) -> np.ndarray:
+            return np.zeros((rows, self.n))
+
+        def reset(self) -> None:
+            super().reset()
+            terms.clear()
+
+        def add_rows(self, a, b, w) -> None:
+            super().add_rows(a, b, w)
+            terms.append((a.copy(), np.array(b, dtype=float), w))
+
+        def add_force_sum(self, b) -> None:
+            super().add_force_sum(b)
+            a = self._dense(3)
+            for c in range(3):
+                a[c, self.nv + c :: 3] = 1.0
+            terms.append((a, b.copy(), self.momentum_w))
+
+        def add_cop(self, d, w) -> None:
+            super().add_cop(d, w)
+            a = self._dense(1)
+            a[0, self.nv + 2 :: 3] = d
+            terms.append((a, np.zeros(1), w))
+
+        def add_joint_targets(self, b, w) -> None:
+            super().add_joint_targets(b, w)
+            a = self._dense(self.nv - 6)
+            a[:, 6 : self.nv] = np.eye(self.nv - 6)
+            terms.append((a, b.copy(), w))
+
+        def add_force_rate(self, f_prev) -> None:
+            super().add_force_rate(f_prev)
+            self.f_prev_seen = f_prev.copy()
+
+    seen = []
+    solve = robot_mod.solve_tsid
+
+    def checked(qp, m_full, h, jc, eq_a, eq_b, lo, hi, tau_lim, neg_tau_lim):
+        hess, grad = qp.hess.copy(), qp.grad.copy()
+        res = solve(qp, m_full, h, jc, eq_a, eq_b, lo, hi, tau_lim, neg_tau_lim)
+        t = rp.wbc.tsid
+        reg = np.concatenate([np.full(qp.nv, t.qdd_reg), np.full(qp.nf, t.force_reg)])
+        f_prev = getattr(qp, "f_prev_seen", np.zeros(qp.nf)) if qp.nf else np.zeros(0)
+        ca, cb, cw = (list(x) for x in zip(*terms, strict=True))
+        h_ref, g_ref = tsid_mod.dense_cost(qp.nv, ca, cb, cw, reg, f_prev, qp.rate_w)
+        ref = tsid_mod.solve_tsid_dense(
+            m_full, h, jc, eq_a, eq_b, ca, cb, cw, np.array(lo), np.array(hi),
+            rp.wbc.mu, tau_lim, reg, f_prev, qp.rate_w,
+        )  # fmt: skip
+        assert hess.tobytes() == h_ref.tobytes() and grad.tobytes() == g_ref.tobytes()
+        for a, b in ((res.qdd, ref.qdd), (res.forces, ref.forces), (res.tau, ref.tau)):
+            assert a.tobytes() == b.tobytes()
+        assert res.exitflag == ref.exitflag
+        seen.append(qp.nf // 6)
+        return res
+
+    monkeypatch.setattr(robot_mod, "TsidQP", Recording)
+    monkeypatch.setattr(robot_mod, "solve_tsid", checked)
+    _, _, rp = validate_config("step-in-place", {}, "mujoco")
+    r = MujocoRobot(rp)  # its settling is checked too
+    s = r.state()
+    for _ in range(10):
+        r.advance(0.001, RobotCommand(s.com_x_m, s.com_y_m, Support.DOUBLE))
+    cmd = RobotCommand(s.left.x_m, s.left.y_m, Support.LEFT, s.right.x_m, s.right.y_m, 0.03)
+    for _ in range(80):
+        r.advance(0.001, cmd)
+    assert r.mode[1] is LegMode.SWING and not r.fell
+    assert {1, 2} <= set(seen)  # held feet: both, then one

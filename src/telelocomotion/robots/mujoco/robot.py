@@ -43,7 +43,7 @@ from telelocomotion._validate import positive
 from telelocomotion.params import TELLO, Body
 from telelocomotion.ports import FootState, ReducedModel, RobotCommand, RobotState, Support
 from telelocomotion.robots.mujoco.model import BipedGeometry, build_model
-from telelocomotion.robots.mujoco.tsid import solve_tsid
+from telelocomotion.robots.mujoco.tsid import TsidQP, solve_tsid
 from telelocomotion.robots.mujoco.wbc import (
     WbcParams,
     distribute_forces,
@@ -141,6 +141,29 @@ def _clip_inside(v: float, lo: float, hi: float, margin: float) -> float:
     return lo if v < lo else hi if v > hi else v
 
 
+class _TsidBuffers:
+    """The TSID QP's arrays for one number of held feet (two contact points each), kept
+    between physics steps: its :class:`~.tsid.TsidQP`, the contact Jacobians, the held feet's
+    constraint rows and the cost rows (their zero columns stay zero)."""
+
+    def __init__(self, nv: int, n_held: int, w: WbcParams) -> None:
+        t = w.tsid
+        nf = 6 * n_held
+        reg = np.concatenate([np.full(nv, t.qdd_reg), np.full(nf, t.force_reg)])
+        self.qp = qp = TsidQP(nv, n_held, w.mu, reg, t.momentum_weight, t.force_rate_weight)
+        n = qp.n
+        self.jc = np.zeros((nf, nv))
+        self.eq_a = np.zeros((5 * n_held, nv))
+        self.eq_b = np.zeros(5 * n_held)
+        self.adot = np.zeros((5, nv))
+        self.swing_a = np.zeros((5, n))
+        self.swing_b = np.zeros(5)
+        self.ang_a = np.zeros((3, n))
+        self.moment_rows = self.ang_a[:, nv:]
+        self.att_a = np.zeros((3, n))
+        self.f_prev = np.zeros(nf)
+
+
 class MujocoRobot:
     """The full-body biped behind the LIP plant's ports; see the module docstring."""
 
@@ -179,6 +202,7 @@ class MujocoRobot:
         self._torso = info.torso_body
         # Contact geoms -> (leg, point index 0 toe / 1 heel)
         self._geom_leg = {}
+        self._leg_geoms = [np.array(pair) for pair in info.contact_geoms]
         for leg, pair in enumerate(info.contact_geoms):
             for k, gid in enumerate(pair):
                 self._geom_leg[gid] = (leg, k)
@@ -191,6 +215,11 @@ class MujocoRobot:
         self._jacp_dot = np.zeros((3, model.nv))
         self._jacr_dot = np.zeros((3, model.nv))
         self._mfull = np.zeros((model.nv, model.nv))
+        self._tsid_bufs: dict[int, _TsidBuffers] = {}
+        self._contact_buf = np.zeros(6)
+        self._neg_tau_max = -self._tau_max
+        self._tau_lim98 = 0.98 * self._tau_max
+        self._neg_tau_lim98 = -self._tau_lim98
         self.qdd_des = np.zeros(model.nv)
         """Joint accelerations the TSID QP chose in the last step (``controller = "tsid"``)."""
         q0 = info.qpos0.copy()
@@ -351,8 +380,8 @@ class MujocoRobot:
         if tau is None:
             tau = self._force_qp_torques(cmd, com, dt)
         self.tau_des = tau
-        lim = self._tau_max
-        d.ctrl[:] = np.clip(tau, -lim, lim)
+        np.maximum(tau, self._neg_tau_max, out=d.ctrl)  # np.clip(tau, -lim, lim)
+        np.minimum(d.ctrl, self._tau_max, out=d.ctrl)
         fx, fy = push
         xf = d.xfrc_applied[self._torso]
         if fx or fy:
@@ -513,18 +542,28 @@ class MujocoRobot:
                 f_lo = 0.0
             else:
                 cap, f_lo = self._fz_full, w.fz_min_n
-            for k, gid in enumerate(self.info.contact_geoms[leg]):
-                pt = d.geom_xpos[gid].copy()
-                pt[2] -= r
-                points.append(pt)
-                keys.append((leg, k))
-                lo.append(f_lo)
-                hi.append(max(cap, f_lo))
+            pts = d.geom_xpos[self._leg_geoms[leg]]  # toe and heel (a copy)
+            pts[:, 2] -= r
+            points += (pts[0], pts[1])
+            keys += ((leg, 0), (leg, 1))
+            f_hi = max(cap, f_lo)
+            lo += (f_lo, f_lo)
+            hi += (f_hi, f_hi)
         return points, keys, lo, hi
+
+    def _tsid_buffers(self, n_held: int) -> _TsidBuffers:
+        b = self._tsid_bufs.get(n_held)
+        if b is None:
+            b = self._tsid_bufs[n_held] = _TsidBuffers(self.model.nv, n_held, self._w)
+        return b
 
     def _tsid_torques(self, cmd: RobotCommand, com: np.ndarray, dt: float) -> np.ndarray | None:
         """``controller = "tsid"``: the task-space inverse-dynamics QP of :mod:`.tsid`, both
-        legs from one ``(qdd, f)``; ``None`` if daqp fails (the force QP's torques are used)."""
+        legs from one ``(qdd, f)``; ``None`` if daqp fails (the force QP's torques are used).
+
+        Its arrays are kept per number of held feet (:class:`_TsidBuffers`) and the cost is
+        accumulated term by term (:class:`~.tsid.TsidQP`): the same floating-point operations
+        as assembling every term densely (:func:`~.tsid.solve_tsid_dense`)."""
         mj, m, d = self._mj, self.model, self.data
         w, t, info = self._w, self._w.tsid, self.info
         nv = m.nv
@@ -533,15 +572,16 @@ class MujocoRobot:
         h = d.qfrc_bias - d.qfrc_passive
         qd = d.qvel
         points, keys, lo, hi = self._contact_points()
-        nf = 3 * len(points)
-        n = nv + nf
+        bufs = self._tsid_bufs.get(len(points) // 2) or self._tsid_buffers(len(points) // 2)
+        qp = bufs.qp
+        qp.reset()
         jacp, jacr = self._jacp, self._jacr
-        jc = np.zeros((nf, nv))
+        jc = bufs.jc
         for i, ((leg, _), pt) in enumerate(zip(keys, points, strict=True)):
             mj.mj_jac(m, d, jc[3 * i : 3 * i + 3], None, pt, info.foot_bodies[leg])
-        cost_a, cost_b, cost_w = [], [], []
-        eq_a, eq_b = [], []
         jpd, jrd = self._jacp_dot, self._jacr_dot
+        adot = bufs.adot
+        held = 0
         for leg in (0, 1):
             site = info.sole_sites[leg]
             body = info.foot_bodies[leg]
@@ -549,10 +589,15 @@ class MujocoRobot:
             mj.mj_jacDot(m, d, jpd, jrd, d.site_xpos[site], body)
             if self.mode[leg] is not LegMode.SWING:  # held: linear, and pitch and yaw
                 rf = d.xmat[body].reshape(3, 3)
-                a = np.vstack([jacp, rf[:, 1] @ jacr, rf[:, 2] @ jacr])
-                adot = np.vstack([jpd, rf[:, 1] @ jrd, rf[:, 2] @ jrd])
-                eq_a.append(a)
-                eq_b.append(-(adot @ qd) - t.contact_kd * (a @ qd))
+                a = bufs.eq_a[5 * held : 5 * held + 5]
+                a[:3] = jacp
+                np.matmul(rf[:, 1], jacr, out=a[3])
+                np.matmul(rf[:, 2], jacr, out=a[4])
+                adot[:3] = jpd
+                np.matmul(rf[:, 1], jrd, out=adot[3])
+                np.matmul(rf[:, 2], jrd, out=adot[4])
+                bufs.eq_b[5 * held : 5 * held + 5] = -(adot @ qd) - t.contact_kd * (a @ qd)
+                held += 1
                 continue
             v0 = self._ref_v[leg].copy()
             self._advance_reference(leg, cmd, cmd.support is not Support.DOUBLE, dt)
@@ -561,76 +606,70 @@ class MujocoRobot:
             v_lin = jacp @ qd
             w_ang = jacr @ qd
             err_r = rotation_error(d.site_xmat[site].reshape(3, 3))
-            b_lin = (
+            b_sw = bufs.swing_b
+            b_sw[:3] = (
                 a_ref
                 + t.swing_kp * (self._ref_p[leg] - p_s)
                 + t.swing_kd * (self._ref_v[leg] - v_lin)
                 - jpd @ qd
             )
-            b_rot = t.swing_kp * err_r[1:3] - t.swing_kd * w_ang[1:3] - (jrd @ qd)[1:3]
-            a = np.zeros((5, n))
+            b_sw[3:] = t.swing_kp * err_r[1:3] - t.swing_kd * w_ang[1:3] - (jrd @ qd)[1:3]
+            a = bufs.swing_a
             a[:3, :nv] = jacp
             a[3:, :nv] = jacr[1:3]
-            cost_a.append(a)
-            cost_b.append(np.concatenate([b_lin, b_rot]))
-            cost_w.append(t.swing_weight)
+            qp.add_rows(a, b_sw, t.swing_weight)
         # Linear momentum (on f): the LIP's horizontal force for the clipped CoP, F_z from the
         # height PD (as the force QP's wrench).
-        if nf:
+        if points:
             pts = np.array(points)
-            px = _clip_inside(cmd.cop_x_m, pts[:, 0].min(), pts[:, 0].max(), w.cop_margin_m)
-            py = _clip_inside(cmd.cop_y_m, pts[:, 1].min(), pts[:, 1].max(), w.cop_margin_m)
+            xs, ys, _ = zip(*pts.tolist(), strict=True)  # min and max are exact on floats
+            px = _clip_inside(cmd.cop_x_m, min(xs), max(xs), w.cop_margin_m)
+            py = _clip_inside(cmd.cop_y_m, min(ys), max(ys), w.cop_margin_m)
             vz = float(self._vcom[2])
             cz = max(0.2, float(com[2]))
             fz = self._mass * (self._grav + w.height_kp * (self._h0 - cz) - w.height_kd * vz)
             fz = max(0.3 * self._mass * self._grav, fz)
-            g = wrench_matrix(pts, com)
-            a = np.zeros((6, n))
-            a[:, nv:] = g
-            cost_a.append(a[:3])
-            cost_b.append(np.array([fz * (com[0] - px) / cz, fz * (com[1] - py) / cz, fz]))
-            cost_w.append(t.momentum_weight)
+            b_mom = np.array([fz * (com[0] - px) / cz, fz * (com[1] - py) / cz, fz])
+            qp.add_force_sum(b_mom)
             cop_w = (t.cop_weight_x, t.cop_weight_y)
             for axis, p_c in enumerate((px, py)):  # the force acts at the commanded CoP
                 if cop_w[axis] > 0.0:
-                    a_cop = np.zeros((1, n))
-                    a_cop[0, nv + 2 :: 3] = pts[:, axis] - p_c
-                    cost_a.append(a_cop)
-                    cost_b.append(np.zeros(1))
-                    cost_w.append(cop_w[axis])
+                    qp.add_cop(pts[:, axis] - p_c, cop_w[axis])
+            # Centroidal angular momentum: the moment rows of wrench_matrix (r x f).
+            r = pts - com
+            g = bufs.moment_rows
+            g[0, 1::3], g[0, 2::3] = -r[:, 2], r[:, 1]
+            g[1, 0::3], g[1, 2::3] = r[:, 2], -r[:, 0]
+            g[2, 0::3], g[2, 1::3] = -r[:, 1], r[:, 0]
             mj.mj_subtreeVel(m, d)
             ang = d.subtree_angmom[self._torso]
-            cost_a.append(a[3:])
-            cost_b.append(-t.angular_gain * ang)
-            cost_w.append(t.angular_weight)
+            qp.add_rows(bufs.ang_a, -t.angular_gain * ang, t.angular_weight)
         # Torso attitude: world angular acceleration R qdd[3:6] (the free joint's angular
         # velocity is in the body frame, and d/dt (R w_b) = R dw_b).
         rmat = d.xmat[self._torso].reshape(3, 3)
         err = rotation_error(rmat)
-        a = np.zeros((3, n))
-        a[:, 3:6] = rmat
+        a = bufs.att_a
         b = t.attitude_kp * err - t.attitude_kd * (rmat @ qd[3:6])
         if t.attitude_soft_rad > 0.0:  # held harder the further it is off upright
             scale = np.sqrt(1.0 + (err / t.attitude_soft_rad) ** 2)
-            a *= scale[:, None]
+            np.multiply(rmat, scale[:, None], out=a[:, 3:6])
             b = b * scale
-        cost_a.append(a)
-        cost_b.append(b)
-        cost_w.append(t.attitude_weight)
+        else:
+            a[:, 3:6] = rmat
+        qp.add_rows(a, b, t.attitude_weight)
         # Posture.
-        a = np.zeros((10, n))
-        a[:, 6:nv] = np.eye(10)
-        cost_a.append(a)
-        cost_b.append(t.posture_kp * (info.qpos0[7:] - d.qpos[7:]) - t.posture_kd * qd[6:])
-        cost_w.append(t.posture_weight)
-        reg = np.concatenate([np.full(nv, t.qdd_reg), np.full(nf, t.force_reg)])
-        f_prev = np.concatenate([self._f_prev.get(k, np.zeros(3)) for k in keys]) if nf else []
+        qp.add_joint_targets(
+            t.posture_kp * (info.qpos0[7:] - d.qpos[7:]) - t.posture_kd * qd[6:],
+            t.posture_weight,
+        )
+        if points:
+            f_prev = bufs.f_prev
+            for i, k in enumerate(keys):
+                f_prev[3 * i : 3 * i + 3] = self._f_prev.get(k, 0.0)
+            qp.add_force_rate(f_prev)
         res = solve_tsid(
-            mfull, h, jc, np.vstack(eq_a) if eq_a else np.zeros((0, nv)),
-            np.concatenate(eq_b) if eq_b else np.zeros(0), cost_a, cost_b, cost_w,
-            np.array(lo), np.array(hi), w.mu, 0.98 * self._tau_max, reg, np.asarray(f_prev),
-            t.force_rate_weight,
-        )  # fmt: skip
+            qp, mfull, h, jc, bufs.eq_a, bufs.eq_b, lo, hi, self._tau_lim98, self._neg_tau_lim98
+        )
         for leg in (0, 1):
             self._swing_w[leg] = 1.0 if self.mode[leg] is LegMode.SWING else 0.0
         if res.exitflag < 0 or not np.isfinite(res.tau).all():
@@ -717,24 +756,28 @@ class MujocoRobot:
         mj, m, d = self._mj, self.model, self.data
         forces = self.point_forces
         forces[:] = 0.0
-        buf = np.zeros(6)
+        buf = self._contact_buf
         fz_sum = px = py = 0.0
         gl = self._geom_leg
         floor = self.info.floor_geom
+        con = d.contact  # the fields of all contacts at once (one wrapper each, not per contact)
+        geom1, geom2, frames, pos = con.geom1, con.geom2, con.frame, con.pos
         for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
+            g1, g2 = int(geom1[i]), int(geom2[i])
             if g1 == floor and g2 in gl:
                 leg, k = gl[g2]
             else:
                 continue
             mj.mj_contactForce(m, d, i, buf)
-            f = c.frame.reshape(3, 3).T @ buf[:3]
+            f = frames[i].reshape(3, 3).T @ buf[:3]
             forces[leg, k] += f
-            fz_sum += f[2]
-            px += f[2] * c.pos[0]
-            py += f[2] * c.pos[1]
-        self.loads = [float(forces[0, :, 2].sum()), float(forces[1, :, 2].sum())]
+            fz = f[2]
+            fz_sum += fz
+            px += fz * pos[i, 0]
+            py += fz * pos[i, 1]
+        # A foot's load: its two points' f_z, one sum (as .sum(); neither is ever -0).
+        fz = forces[:, :, 2].tolist()
+        self.loads = [fz[0][0] + fz[0][1], fz[1][0] + fz[1][1]]
         if fz_sum > 1e-6:
             self.cop_x, self.cop_y = px / fz_sum, py / fz_sum
 

@@ -38,13 +38,14 @@ actuators clip). The stance and swing legs get their torques from the same ``qdd
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from telelocomotion._validate import nonnegative
 
-__all__ = ["TsidParams", "TsidResult", "solve_tsid"]
+__all__ = ["TsidParams", "TsidQP", "TsidResult", "dense_cost", "solve_tsid", "solve_tsid_dense"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,7 +109,31 @@ class TsidResult:
     exitflag: int
 
 
-def solve_tsid(
+def dense_cost(
+    nv: int,
+    cost_a: list[np.ndarray],
+    cost_b: list[np.ndarray],
+    cost_w: list[float],
+    reg: np.ndarray,
+    f_prev: np.ndarray,
+    rate_w: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The QP's Hessian and gradient, ``sum_i w_i a_i^T a_i`` and ``-sum_i w_i a_i^T b_i`` (in
+    that order, after the diagonal ``reg``, then the force rate on ``x_{nv:}``)."""
+    n = len(reg)
+    nf = n - nv
+    hess = np.diag(reg.astype(float))
+    grad = np.zeros(n)
+    for a, b, w in zip(cost_a, cost_b, cost_w, strict=True):
+        hess += w * (a.T @ a)
+        grad -= w * (a.T @ b)
+    if nf:
+        hess[nv:, nv:] += rate_w * np.eye(nf)
+        grad[nv:] -= rate_w * f_prev
+    return hess, grad
+
+
+def solve_tsid_dense(
     m_full: np.ndarray,
     h: np.ndarray,
     jc: np.ndarray,
@@ -125,7 +150,8 @@ def solve_tsid(
     f_prev: np.ndarray,
     rate_w: float,
 ) -> TsidResult:
-    """The QP of the module docstring, assembled from its parts.
+    """The QP of the module docstring, assembled from its parts, every cost term dense: the
+    reference that :class:`TsidQP` and :func:`solve_tsid` (the robot's) reproduce bit for bit.
 
     ``m_full`` (nv x nv), ``h`` (nv: bias less passive forces), ``jc`` (3k x nv, the contact
     points' Jacobians), ``eq_a x = eq_b`` the contact-acceleration rows on ``qdd`` (5 a held
@@ -140,14 +166,7 @@ def solve_tsid(
     nf = jc.shape[0]
     n = nv + nf
     k = nf // 3
-    hess = np.diag(reg.astype(float))
-    grad = np.zeros(n)
-    for a, b, w in zip(cost_a, cost_b, cost_w, strict=True):
-        hess += w * (a.T @ a)
-        grad -= w * (a.T @ b)
-    if nf:
-        hess[nv:, nv:] += rate_w * np.eye(nf)
-        grad[nv:] -= rate_w * f_prev
+    hess, grad = dense_cost(nv, cost_a, cost_b, cost_w, reg, f_prev, rate_w)
     # Equalities: floating base, then held feet.
     dyn = np.zeros((6, n))
     dyn[:, :nv] = m_full[:6]
@@ -187,4 +206,142 @@ def solve_tsid(
     x = np.asarray(x)
     qdd, f = x[:nv], x[nv:]
     tau = m_full[6:] @ qdd + h[6:] - (jc[:, 6:].T @ f if nf else 0.0)
+    return TsidResult(qdd, f, tau, int(flag))
+
+
+class TsidQP:
+    """Preallocated arrays of the QP for one shape (``nv`` joints, ``n_held`` held feet of two
+    contact points each: ``nf = 6 n_held`` forces), its cost accumulated term by term.
+
+    The same floating-point operations as :func:`solve_tsid_dense`, in the same order, on every
+    entry that is not exactly zero there: the dense terms (:meth:`add_rows`) go through the
+    same BLAS products on arrays of the same shape (``a^T a``, ``a^T b``), and the terms whose
+    products are exact (:meth:`add_force_sum`, :meth:`add_cop`, :meth:`add_joint_targets`,
+    :meth:`add_force_rate`: 0/1 rows, one product an entry) add their few nonzero entries
+    only: adding an exact ``+-0`` is a no-op (the Hessian and gradient never hold ``-0``), so
+    the QP daqp sees is the same, bit for bit, for finite inputs
+    (``tests/test_mujoco_tsid.py`` checks it against the dense assembly). The terms go in the
+    dense assembly's order: swing foot, linear momentum, CoP, angular momentum, attitude,
+    posture, force rate.
+    """
+
+    def __init__(
+        self, nv: int, n_held: int, mu: float, reg: np.ndarray, momentum_w: float, rate_w: float
+    ) -> None:
+        import daqp
+
+        from telelocomotion.robots.mujoco.wbc import _contact_rows
+
+        self._daqp = daqp
+        self.nv, self.nf = nv, nf = nv, 6 * n_held
+        self.n = n = nv + nf
+        self.k = k = nf // 3
+        self.n_eq = n_eq = 6 + 5 * n_held
+        self.momentum_w, self.rate_w = momentum_w, rate_w
+        # The constant part of the Hessian: the regularisation, then, on the forces (where no
+        # term comes between them), the linear momentum's ``w G_3^T G_3`` (0 or w: I_3 in
+        # every 3 x 3 block), the same sums as adding it in its turn.
+        g3 = np.zeros((3, nf))
+        g3[0, 0::3] = g3[1, 1::3] = g3[2, 2::3] = 1.0
+        self.hess0 = np.diag(np.asarray(reg, dtype=float))
+        self.hess0[nv:, nv:] += momentum_w * (g3.T @ g3)
+        self.hess = self.hess0.copy()
+        self.grad = np.zeros(n)
+        self._sq = np.empty((n, n))
+        self._vec = np.empty(n)
+        diag = self.hess.reshape(-1)[:: n + 1]  # views of the Hessian's and gradient's parts
+        self._q_diag, self._f_diag = diag[6:nv], diag[nv:]
+        self._fz_fz = self.hess[nv + 2 :: 3, nv + 2 :: 3]
+        self._grad_q, self._grad_f = self.grad[6:nv], self.grad[nv:]
+        self._grad_f3 = self._grad_f.reshape(k, 3)
+        # Constraint rows: floating base (6), held feet (5 each), pyramid and f_z (5 a
+        # point), torques (nv - 6); the bounds of the first two are set each solve.
+        m = n_eq + 5 * k + (nv - 6)
+        self.n_base = nb = n_eq + 5 * k
+        self.a = np.zeros((m, n))
+        self.bu = np.zeros(m)
+        self.bl = np.zeros(m)
+        self.sense = np.zeros(m, dtype=np.intc)
+        self.sense[:n_eq] = 5
+        if k:
+            self.a[n_eq:nb, nv:] = _contact_rows(k, mu)
+            self.bl[n_eq:nb] = -1e30
+        self._cu = self.bu[n_eq + 4 : nb : 5]
+        self._cl = self.bl[n_eq + 4 : nb : 5]
+
+    def reset(self) -> None:
+        """Start a tick's cost: its constant part alone."""
+        np.copyto(self.hess, self.hess0)
+        self.grad[:] = 0.0
+
+    def add_rows(self, a: np.ndarray, b: np.ndarray, w: float) -> None:
+        """``w ||a x - b||^2``, ``a`` (r x n) on the whole ``x``: ``a^T a`` and ``a^T b``."""
+        sq, vec = self._sq, self._vec
+        np.matmul(a.T, a, out=sq)
+        sq *= w
+        self.hess += sq
+        np.matmul(a.T, b, out=vec)
+        vec *= w
+        self.grad -= vec
+
+    def add_force_sum(self, b: np.ndarray) -> None:
+        """``momentum_w ||sum_i f_i - b||^2`` (the linear momentum rate): its gradient (its
+        Hessian is in the constant part); in its turn, right after the swing foot's term."""
+        self._grad_f3 -= self.momentum_w * b
+
+    def add_cop(self, d: np.ndarray, w: float) -> None:
+        """``w (sum_i d_i f_{z,i})^2`` (the CoP residual, target 0): ``a^T b = 0``."""
+        dd = np.multiply.outer(d, d)
+        dd *= w
+        self._fz_fz += dd
+
+    def add_joint_targets(self, b: np.ndarray, w: float) -> None:
+        """``w ||qdd_{6:} - b||^2`` (posture): the identity on the joints' accelerations."""
+        self._q_diag += w
+        self._grad_q -= w * b
+
+    def add_force_rate(self, f_prev: np.ndarray) -> None:
+        """``rate_w ||f - f_prev||^2``: the last cost term (after all of the others)."""
+        if self.nf:
+            self._f_diag += self.rate_w
+            self._grad_f -= self.rate_w * f_prev
+
+
+def solve_tsid(
+    qp: TsidQP,
+    m_full: np.ndarray,
+    h: np.ndarray,
+    jc: np.ndarray,
+    eq_a: np.ndarray,
+    eq_b: np.ndarray,
+    fz_lo: Sequence[float],
+    fz_hi: Sequence[float],
+    tau_lim: np.ndarray,
+    neg_tau_lim: np.ndarray,
+) -> TsidResult:
+    """The QP of the module docstring on ``qp``'s accumulated cost (the force rate included)
+    and the constraints of :func:`solve_tsid_dense` (same arguments, and ``neg_tau_lim =
+    -tau_lim``), written into ``qp``'s arrays."""
+    nv, n_eq, nb = qp.nv, qp.n_eq, qp.n_base
+    a, bu, bl = qp.a, qp.bu, qp.bl
+    a[:6, :nv] = m_full[:6]
+    np.negative(jc[:, :6].T, out=a[:6, nv:])
+    a[6:n_eq, :nv] = eq_a
+    np.negative(h[:6], out=bu[:6])
+    bl[:6] = bu[:6]
+    bu[6:n_eq] = bl[6:n_eq] = eq_b
+    qp._cu[:] = fz_hi
+    qp._cl[:] = fz_lo
+    a[nb:, :nv] = m_full[6:]
+    np.negative(jc[:, 6:].T, out=a[nb:, nv:])
+    np.subtract(tau_lim, h[6:], out=bu[nb:])
+    np.subtract(neg_tau_lim, h[6:], out=bl[nb:])
+    solve = qp._daqp.solve
+    x, _, flag, _ = solve(qp.hess, qp.grad, a, bu, bl, qp.sense)
+    if flag < 1:
+        x, _, flag2, _ = solve(qp.hess, qp.grad, a[:nb], bu[:nb], bl[:nb], qp.sense[:nb])
+        flag = 0 if flag2 >= 1 else flag2
+    x = np.asarray(x)
+    qdd, f = x[:nv], x[nv:]
+    tau = m_full[6:] @ qdd + h[6:] - (jc[:, 6:].T @ f if qp.nf else 0.0)
     return TsidResult(qdd, f, tau, int(flag))
