@@ -116,7 +116,7 @@ ms; only a DCM further out than that needs a step of the robot's own."""
 
 PLAN_DT_S = 0.02
 PLAN_HORIZON_S = 0.3
-"""The times ``BalanceParams.plan_lift_cop`` tries, s: 0.02, 0.04, ... 0.30 (longer than the
+"""The times ``BalanceParams.plan_lift_cop`` tries, s: 0.02, 0.04, ... 0.30 (as long as the
 default pilot's 0.07 s double support and 0.23 s single support together)."""
 
 
