@@ -6,8 +6,10 @@ hull of both feet, ``[robot] double_support_cop = "hull"``), and on the full bod
 and without the controller's frontal lift check (``TelelocomotionController._can_lift``), and
 prints one markdown row per variant: runs that ended fallen, their seeds, and the mean
 distance. Every LIP variant runs with the full body's controller settings
-(``robots.mujoco.config.FULL_BODY_CONTROLLER``: the 4 cm capture margin and
-``refused_lift_shift_s`` 0.1), so the three robots differ only in the plant.
+(``robots.mujoco.config.FULL_BODY_CONTROLLER``: the 4 cm capture margin,
+``refused_lift_shift_s`` 0.1, and since round eight's second commit ``max_lift_wait_s`` 0.03
+and ``plan_lift_cop``; ``docs/reproduction.md``'s first round-eight table was measured before
+those two), so the three robots differ only in the plant.
 
 "Without the frontal check" is an ablation, not a runtime option: this script replaces
 ``_can_lift`` by a function that admits every lift (in its worker processes only); the
