@@ -166,6 +166,46 @@ def test_reported_cop_is_the_contact_force_cop(wbc):
         assert s.left.force_n + s.right.force_n == pytest.approx(fz, rel=1e-9)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 9, round eight: with the full body's 0.03 s lift "
+    "wait the gait's first lift comes early and lands again after 70 ms, and the "
+    "next landing is 22.6 mm off its target sideways",
+)
+def test_the_shipped_lift_wait_lands_every_full_step_within_1_cm():
+    """The ``stepping`` fixture's run with ``--robot mujoco``'s own controller settings (the
+    TSID without its CoP task, as the fixture's): the landings after the first one that ends a
+    single support of at least 0.15 s land within 1 cm of their targets. Expected to fail today
+    (strict: it starts to pass, and this mark must go, once the first step is mended). The
+    first full step gets the 2 cm the fixture's test allows its first landing."""
+    ctrl, rp = _params("tsid")
+    rec = Recorder(MujocoRobot(rp))
+    Simulation(PrescribedPilot(), TelelocomotionController(ctrl), rec).run(4.0)
+    landings, prev, lift_t = [], None, None
+    for cmd, st, *_ in rec.ticks:
+        if (
+            prev is not None
+            and prev[1].support is Support.DOUBLE
+            and st.support is not Support.DOUBLE
+        ):
+            lift_t = st.t_s
+        if (
+            prev is not None
+            and prev[1].support is not Support.DOUBLE
+            and st.support is Support.DOUBLE
+        ):
+            foot = st.foot(prev[1].support.swing)
+            full = lift_t is not None and st.t_s - lift_t >= 0.15
+            landings.append(
+                (full, abs(foot.x_m - prev[0].swing_x_m), abs(foot.y_m - prev[0].swing_y_m))
+            )
+        prev = (cmd, st)
+    first_full = next(i for i, (full, *_) in enumerate(landings) if full)
+    # the first full step gets the fixture's first-landing allowance (2 cm for the TSID)
+    assert max(landings[first_full][1:]) < 0.02
+    assert max(max(ex, ey) for _, ex, ey in landings[first_full + 1 :]) < 0.01
+
+
 def test_prescribed_stepping_lands_each_foot_within_1_cm_of_its_target(stepping):
     rec, _ = stepping
     landings = []

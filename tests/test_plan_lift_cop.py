@@ -7,7 +7,6 @@ feet can realise; a line-foot walk that falls on the hull standing with the rule
 for the LIP and on for the full body; the batch engine's refusal.
 """
 
-import math
 
 import pytest
 from hypothesis import assume, given, settings
@@ -103,7 +102,8 @@ PLAN = {
     "controller": {"balance": {"capture_margin_m": 0.04, "refused_lift_shift_s": 0.1,
                                "max_lift_wait_s": 0.03, "plan_lift_cop": True}},
 }  # fmt: skip
-"""``examples/lip-line-feet.toml`` less its ``double_support_cop``."""
+"""``examples/lip-line-feet.toml`` less its ``double_support_cop`` (a test below checks the
+two agree)."""
 
 
 def _with(mode: str) -> dict:
@@ -138,17 +138,92 @@ def test_the_controller_commands_only_cops_the_feet_can_realise():
         assert contains(poly, s.cop_x_m, s.cop_y_m, 1e-9)
 
 
-def test_a_line_foot_walk_that_fell_on_the_hull_stands_with_the_plan(tmp_path):
-    """Seed 2 of the line-foot LIP walk on the hull falls with round seven's settings
-    (``test_support_polygon``); with the plan and the 0.03 s lift wait it walks past 1.0 m and
-    stands (over seeds 0..19: 18/20 falls before, 0/20 now; docs/reproduction.md, round
-    eight)."""
+def _balance(cfg: dict, **kw) -> dict:
+    out = {k: dict(v) for k, v in cfg.items()}
+    out["controller"] = {"balance": {**cfg["controller"]["balance"], **kw}}
+    return out
+
+
+def test_the_plan_is_what_keeps_a_hull_line_foot_walk_up(tmp_path):
+    """Seed 0 of the hull LIP walk: with the 0.03 s lift wait and no plan the robot falls,
+    with the plan and the LIP's 0.15 s wait it stands and walks past 1.0 m, and with both (the
+    example's settings) too (over seeds 0..19: 15/20, 0/20 and 0/20 falls; docs/reproduction.md,
+    round eight). The plan, not the wait, keeps it up."""
     from telelocomotion.experiments.run import run_experiment
 
-    m = run_experiment("walk", tmp_path, seed=2, config=_with("hull"), figures=False).metrics
-    assert not m["fell"] and not m["pilot_fell"]
-    assert m["distance_m"] > 1.0
-    assert m["parameters"]["controller"]["balance"]["plan_lift_cop"] is True
+    def walk(name, **kw):
+        cfg = _balance(_with("hull"), **kw)
+        return run_experiment("walk", tmp_path / name, seed=0, config=cfg, figures=False).metrics
+
+    wait_only = walk("wait", plan_lift_cop=False)
+    plan_only = walk("plan", max_lift_wait_s=0.15)
+    both = walk("both")
+    assert wait_only["fell"] and not wait_only["pilot_fell"]
+    for m in (plan_only, both):
+        assert not m["fell"] and not m["pilot_fell"] and m["distance_m"] > 1.0
+    assert both["parameters"]["controller"]["balance"]["plan_lift_cop"] is True
+
+
+def _refused_lift(dcm_y: float, vx: float = 0.0):
+    """A controller in double support on staggered line feet (left ahead, 0.22 m apart), its
+    pilot on the left foot with the lift pending, and the robot's state with its frontal DCM at
+    ``dcm_y`` (CoM at rest sideways)."""
+    from telelocomotion.control.controller import (
+        BalanceParams,
+        ControllerParams,
+        TelelocomotionController,
+    )
+    from telelocomotion.ports import FootState, RobotState
+    from telelocomotion.robots.lip import RobotParams
+
+    body = RobotParams().body.with_(foot_width_m=0.002)
+    bal = BalanceParams(capture_margin_m=0.04, plan_lift_cop=True)
+    c = TelelocomotionController(ControllerParams(robot=body, balance=bal))
+    s = c.state
+    s.started, s.pilot_support, s.pilot_step_pending = True, Support.LEFT, True
+    left, right = FootState(0.10, 0.11, 0.0, 100.0), FootState(0.0, -0.11, 0.0, 100.0)
+    r = RobotState(0.0, 0.08, vx, dcm_y, 0.0, left, right, Support.DOUBLE, 0.05, 0.0)
+    return c, r
+
+
+@pytest.mark.parametrize("dcm_y", [-0.05, -0.02, 0.0, 0.02])
+def test_the_planned_cop_held_makes_a_refused_lift_admissible_in_time(dcm_y):
+    """The controller's own check refuses the lift onto the left foot (the frontal DCM too far
+    toward the right foot); held, the planned CoP (the LIP integrated tick by tick) brings the
+    DCM to where ``_can_lift`` admits the lift within ``PLAN_HORIZON_S``, and it is a CoP the
+    feet can realise."""
+    from telelocomotion.control.controller import PLAN_HORIZON_S
+    from telelocomotion.ports import Side
+
+    c, r = _refused_lift(dcm_y)
+    assert not c._can_lift(r, Side.LEFT)
+    px, py = c._plan_cop(r, 0.3, -0.3)  # the laws' command: far ahead and to the right
+    poly = support_polygon([(r.left.x_m, r.left.y_m), (r.right.x_m, r.right.y_m)], 0.03, 0.001)
+    assert contains(poly, px, py, 1e-12)
+    x, vx, y, vy = r.com_x_m, r.com_vx_mps, r.com_y_m, r.com_vy_mps
+    w = c._wr
+    for _ in range(round(PLAN_HORIZON_S / 0.001)):
+        x, vx = exact_tick(x, vx, w, 0.001, px, 0.0, 20.2)
+        y, vy = exact_tick(y, vy, w, 0.001, py, 0.0, 20.2)
+        if c._can_lift(r._replace(com_x_m=x, com_vx_mps=vx, com_y_m=y, com_vy_mps=vy), Side.LEFT):
+            break
+    else:
+        pytest.fail("the lift was never admitted")
+    assert c._sagittal_reach_ok(r._replace(com_x_m=x, com_vx_mps=vx), Side.LEFT)
+
+
+def test_a_dcm_beyond_the_foot_to_lift_gets_the_command_on_the_hull():
+    """A frontal DCM outside the support beyond the right foot: no CoP brings it over the left
+    foot, so the plan falls back to the command projected onto the hull (never outside it)."""
+    from telelocomotion.ports import Side
+
+    c, r = _refused_lift(-0.16)
+    assert not c._can_lift(r, Side.LEFT)
+    poly = support_polygon([(r.left.x_m, r.left.y_m), (r.right.x_m, r.right.y_m)], 0.03, 0.001)
+    xs, ys = [v[0] for v in poly], [v[1] for v in poly]
+    cmd = (0.3, -0.3)
+    box = (min(max(cmd[0], min(xs)), max(xs)), min(max(cmd[1], min(ys)), max(ys)))
+    assert c._plan_cop(r, *cmd) == project(poly, *box)
 
 
 def test_the_plan_is_off_for_the_lip_on_for_the_full_body_and_refused_by_the_batch_engine():
@@ -167,17 +242,29 @@ def test_the_plan_is_off_for_the_lip_on_for_the_full_body_and_refused_by_the_bat
     assert controller_params(off).shape == controller_params(ControllerParams()).shape
 
 
-def test_the_lift_bands_match_the_checks_they_stand_for():
-    """The frontal band's far end (0.8 of what ``_can_lift`` admits) is admissible, and the
-    distance ``_can_lift`` admits is where it stops admitting: the plan aims inside the check."""
-    from telelocomotion.control.controller import REACH_SHARE, BalanceParams
+def test_the_example_is_the_plan_config_on_the_hull():
+    from pathlib import Path
 
-    bal = BalanceParams(capture_margin_m=0.04)
-    hw = 0.001
-    d = (REACH_SHARE * bal.max_step_width_m + hw - bal.capture_margin_m) * math.exp(
-        -OMEGA * bal.own_step_time_s
-    )
-    reach = lambda dd: dd * math.exp(OMEGA * bal.own_step_time_s) - hw + bal.capture_margin_m  # noqa: E731
-    assert reach(REACH_SHARE * d) < REACH_SHARE * bal.max_step_width_m
-    assert reach(d) == pytest.approx(REACH_SHARE * bal.max_step_width_m)
-    assert 0.06 < d < 0.075  # the "about 6.9 cm" of docs/reproduction.md
+    from telelocomotion.config import load_toml
+
+    cfg = load_toml(Path(__file__).resolve().parents[1] / "examples" / "lip-line-feet.toml")
+    assert cfg == _with("hull")
+
+
+def test_the_lift_bands_match_the_checks_they_stand_for():
+    """The frontal band's far end (``REACH_SHARE`` of ``_frontal_admissible_m``) is admitted
+    by ``_can_lift``, and just past ``_frontal_admissible_m`` the lift is refused: the plan
+    aims inside the controller's own check. The admissible distance is the "about 6.9 cm" of
+    docs/reproduction.md."""
+    from telelocomotion.control.controller import REACH_SHARE
+    from telelocomotion.ports import Side
+
+    c, r = _refused_lift(0.0)
+    d = c._frontal_admissible_m()
+    assert 0.06 < d < 0.075
+    foot_y = r.left.y_m  # the stance foot; the lifted (right) foot lies toward -y
+    inside = r._replace(com_y_m=foot_y - REACH_SHARE * d)
+    past = r._replace(com_y_m=foot_y - 1.001 * d)
+    assert c._can_lift(inside, Side.LEFT)
+    assert not c._can_lift(past, Side.LEFT)
+    assert c._frontal_lift_gap(inside, Side.LEFT) < 0.0 < c._frontal_lift_gap(past, Side.LEFT)

@@ -181,7 +181,8 @@ class BalanceParams:
     max_lift_wait_s: float = 0.15
     """Longest the robot waits, once the pilot has lifted a foot, for the lever-rule unload
     (``robot_unload_n``) before it lifts anyway, provided its DCM is inside its support: the
-    lateral capture placement then catches the sway that the lift starts."""
+    lateral capture placement then catches the sway that the lift starts. 0.03 s for the full
+    body (``robots/mujoco/config.py``), which unloads a commanded foot itself."""
 
     refused_lift_shift_s: float | None = None
     """Line feet (issue 9, round seven): in double support, while the pilot stands on one foot
@@ -202,9 +203,12 @@ class BalanceParams:
     one foot and the robot's lift onto the matching foot is refused (:meth:`_can_lift` or
     :meth:`_sagittal_reach_ok`), it is the CoP of the hull that makes that lift admissible
     soonest, on both axes at once (:func:`~telelocomotion.laws.support.lift_cop`, within
-    :data:`PLAN_HORIZON_S`; nearest the laws' command among those): the frontal DCM within
-    :data:`REACH_SHARE` of the distance :meth:`_can_lift` admits, the sagittal within
-    :data:`REACH_SHARE` of what :meth:`_sagittal_reach_ok` admits. With staggered line feet a
+    :data:`PLAN_HORIZON_S`; of those, the one nearest the laws' command clamped to the hull's
+    box): the frontal DCM within :data:`REACH_SHARE` of the distance :meth:`_can_lift` admits
+    (:meth:`_frontal_admissible_m`), the sagittal within the distance
+    :meth:`_sagittal_reach_ok` admits, at its limit (not a share of it: the sagittal check
+    never refused a planned tick in round eight's runs). The feet are taken as axis-aligned
+    rectangles (the LIP plant's; the full body's feet can yaw a little). With staggered line feet a
     CoP that moves the DCM sideways moves it forward or back too, so the two planes' laws,
     each clipped on its own axis, ask for CoPs no pair of feet has, and the robot waits in
     double support while its sagittal DCM runs ahead. It acts after
@@ -895,8 +899,17 @@ class TelelocomotionController:
         d = side * (dcm(r.com_y_m, r.com_vy_mps, self._wr) - foot.y_m)
         if d < -self._half_w:
             return 0.0
+        return d - self._frontal_admissible_m()
+
+    def _frontal_admissible_m(self) -> float:
+        """The farthest the frontal DCM may lie from the stance foot, toward the foot to be
+        lifted, for :meth:`_can_lift` to admit the lift, m: ``(REACH_SHARE max_step_width_m +
+        w_f/2 - capture_margin_m) e^{-omega own_step_time_s}`` (its condition solved for ``d``;
+        at least ``-w_f/2``, where :meth:`_can_lift` stops admitting in any case)."""
+        bal = self._bal
+        assert bal is not None
         admissible = REACH_SHARE * bal.max_step_width_m + self._half_w - bal.capture_margin_m
-        return d - admissible * math.exp(-self._wr * bal.own_step_time_s)
+        return admissible * math.exp(-self._wr * bal.own_step_time_s)
 
     def _shift_cop(self, r: RobotState, stance: Side, cop_y: float) -> float:
         """BalanceParams.refused_lift_shift_s: the frontal CoP (world frame, m) that brings the
@@ -938,10 +951,9 @@ class TelelocomotionController:
         ):
             foot, lifted = r.foot(stance), r.foot(stance.other)
             side = 1.0 if lifted.y_m > foot.y_m else -1.0
-            shrink = math.exp(-w * bal.own_step_time_s)
-            d_y = (REACH_SHARE * bal.max_step_width_m + hw - bal.capture_margin_m) * shrink
-            d_x = REACH_SHARE * self._max_step * shrink
-            y0, y1 = foot.y_m, foot.y_m + side * REACH_SHARE * d_y
+            d_y = max(-hw, REACH_SHARE * self._frontal_admissible_m())
+            d_x = REACH_SHARE * self._max_step * math.exp(-w * bal.own_step_time_s)
+            y0, y1 = foot.y_m, foot.y_m + side * d_y
             plan = lift_cop(
                 poly, dcm(r.com_x_m, r.com_vx_mps, w), dcm(r.com_y_m, r.com_vy_mps, w),
                 (foot.x_m - d_x, foot.x_m + d_x), (min(y0, y1), max(y0, y1)), w, cx, cy,

@@ -113,7 +113,7 @@ def _inside(polygon: Polygon, x: float, y: float) -> bool:
     for i in range(n):
         ax, ay = polygon[i]
         bx, by = polygon[i + 1 - n]
-        if (bx - ax) * (y - ay) - (by - ay) * (x - ax) < 0.0:
+        if not (bx - ax) * (y - ay) - (by - ay) * (x - ax) >= 0.0:  # NaN: outside
             return False
     return True
 
@@ -146,7 +146,7 @@ def contains(polygon: Polygon, x: float, y: float, tol_m: float = 0.0) -> bool:
         bx, by = polygon[i + 1 - n]
         dx, dy = bx - ax, by - ay
         # cross / |edge| is the signed distance to the edge's line, inside positive
-        if dx * (y - ay) - dy * (x - ax) < -tol_m * (dx * dx + dy * dy) ** 0.5:
+        if not dx * (y - ay) - dy * (x - ax) >= -tol_m * (dx * dx + dy * dy) ** 0.5:  # NaN: out
             return False
     return True
 
@@ -155,8 +155,11 @@ def project(polygon: Polygon, x: float, y: float) -> Point:
     """The point of the convex ``polygon`` nearest to ``(x, y)`` (Euclidean). A point inside
     (:func:`contains` with no tolerance; on a segment: exactly on it) is returned unchanged,
     bit for bit; a point outside goes to the nearest point of the nearest edge. Where that
-    edge is axis-aligned, the result is the box clip's, exactly. ``polygon`` must not be
-    empty (a foot always has a support polygon)."""
+    edge is axis-aligned, the result is the box clip's, exactly. A point that is not finite
+    has no nearest point: it goes to the polygon's first vertex (a CoP in the support, never a
+    NaN). ``polygon`` must not be empty (a foot always has a support polygon)."""
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return polygon[0]
     n = len(polygon)
     if n >= 3:
         if _inside(polygon, x, y):
@@ -226,7 +229,8 @@ def lift_cop(
     (:func:`project`): of the CoPs that are soonest, the one that departs least from the
     command. Both axes at once: with staggered narrow feet a CoP that moves the DCM sideways
     moves it forward too, so the axes cannot be saturated one at a time. The bands must be
-    ordered (``lo <= hi``); ``dt_s`` and ``horizon_s`` positive.
+    ordered (``lo <= hi``; a band with ``lo > hi`` is empty and gives None); ``omega``,
+    ``dt_s`` and ``horizon_s`` positive.
     """
     (ax, bx), (ay, by) = band_x, band_y
     k_max = int(horizon_s / dt_s + 1e-9)
