@@ -175,3 +175,37 @@ def test_a_recorded_pilot_replays_from_the_log_or_its_csv(tmp_path):
         assert m["distance_m"] == pytest.approx(original["distance_m"], abs=1e-6)
         pilot = m["parameters"]["pilot"]
         assert pilot["kind"] == "replay" and pilot["reacts_to_haptics"] is False
+
+
+def test_study_table_counts_every_run_that_ended_fallen(tmp_path, monkeypatch):
+    """The table's first row is every run that ended fallen, whoever fell first: a robot that
+    falls after its pilot walked off the plates (device hold) still ended fallen. Before
+    round nine the table showed only the falls blamed on the robot ("0/20" with 3 fallen)."""
+    import telelocomotion.experiments as ex
+    from telelocomotion.experiments.study import fall_outcome
+
+    runs = {  # seed: metrics (only the keys the outcome reads, and no metric values)
+        0: {"fell": False, "pilot_fell": False},
+        1: {"fell": True, "pilot_fell": False, "fall_time_s": 6.0, "device_first_hold_s": 5.5},
+        2: {"fell": True, "pilot_fell": False, "fall_time_s": 4.0},
+        3: {"fell": True, "pilot_fell": True, "fall_time_s": 7.0, "pilot_fall_time_s": 6.9},
+    }
+    outcomes = [fall_outcome(runs[k]) for k in sorted(runs)]
+    assert outcomes == ["none", "pilot-left", "robot", "pilot"]
+
+    def fake_study(name, seeds, out_dir, **kw):
+        return {
+            "experiment": name, "seeds": list(runs), "interrupted": False, "falls": 3,
+            "standing_seeds": [0], "robot_falls": 1, "pilot_falls": 1, "pilot_left": 1,
+            "robot_fall_seeds": [2], "pilot_fall_seeds": [3], "pilot_left_seeds": [1],
+            "metrics": {},
+        }  # fmt: skip
+
+    monkeypatch.setattr(ex, "run_study", fake_study)
+    res = invoke("study", "walk", "--seeds", "4", "--out", str(tmp_path / "s"))
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    row = next(x for x in lines if "runs ended" in x)
+    assert "3/4" in row and "seeds 1, 2, 3" in row
+    assert "1/4" in next(x for x in lines if "robot fell first" in x)
+    assert "seeds 1" in next(x for x in lines if "pilot left" in x)

@@ -419,6 +419,14 @@ def _comparison_table(items: list[tuple[str, dict]]) -> None:
         _say("(cut): the simulation was interrupted; the figure covers the time that ran")
 
 
+def _seeds(seeds: list[int]) -> str:
+    """A study's seeds for its table's range column: ``seeds 3, 8`` (at most 8 named)."""
+    if not seeds:
+        return ""
+    named = ", ".join(str(k) for k in seeds[:8])
+    return f"seeds {named}" + (f" +{len(seeds) - 8}" if len(seeds) > 8 else "")
+
+
 def _fmt(v) -> str:
     if v is None:
         return "-"
@@ -552,8 +560,15 @@ def study(
         table.add_column(col, justify="left" if col in ("experiment", "metric") else "right")
     for s in summaries:
         n = len(s["seeds"])
-        table.add_row(s["experiment"], "robot falls", "0", f"{s['robot_falls']}/{n}", "")
-        table.add_row(s["experiment"], "pilot falls", "", f"{s['pilot_falls']}/{n}", "")
+        fell = [k for k in s["seeds"] if k not in s["standing_seeds"]]
+        table.add_row(s["experiment"], "runs ended fallen", "0", f"{s['falls']}/{n}",
+                      _seeds(fell))  # fmt: skip
+        table.add_row(s["experiment"], "robot fell first", "0", f"{s['robot_falls']}/{n}",
+                      _seeds(s["robot_fall_seeds"]))  # fmt: skip
+        table.add_row(s["experiment"], "pilot fell", "", f"{s['pilot_falls']}/{n}",
+                      _seeds(s["pilot_fall_seeds"]))  # fmt: skip
+        table.add_row(s["experiment"], "pilot left envelope", "", f"{s['pilot_left']}/{n}",
+                      _seeds(s["pilot_left_seeds"]))  # fmt: skip
         for key, m in s["metrics"].items():
             if m["mean"] is None:
                 table.add_row(s["experiment"], key, _fmt(PAPER[s["experiment"]].get(key, "")),
