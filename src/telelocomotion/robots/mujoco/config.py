@@ -55,7 +55,7 @@ FULL_BODY_CONTROLLER: dict[str, Any] = {
     # "observer_tau_s" (round nine): the push observer inverts the robot's LIP
     # (control/observers.py). On the LIP plant it is exact; on the full body its model error
     # (height variation, angular momentum, impacts) is a "push" of 7.6 N RMS with the LIP's
-    # 5 ms low-pass, which HMIforce multiplies by m_H/m_R = 3.5 and feeds to the pilot. A
+    # 5 ms low-pass, which HMIforce multiplies by m_H/m_R = 3.7 and feeds to the pilot. A
     # 0.1 s low-pass (cut-off 1.6 Hz, under the 3 Hz stepping) leaves the 30 N x 0.3 s push
     # felt (peak torso force 147 N against 149 N) and takes the walk's standing runs from
     # 0.51 to 1.25 m (7 of 17 short of 1.0 m) to 1.15 to 1.31 m (none short), and the
