@@ -76,10 +76,8 @@ def stepping(request):
 
     The controller waits up to the LIP's 0.15 s for a foot's unload here, not the full body's
     0.03 s (``FULL_BODY_CONTROLLER``, round eight): these tests measure the robot (its landing,
-    contacts and torques) on the same steps as before. With 0.03 s the gait's first lift comes
-    before the foot is unloaded, the robot lands it again after 70 ms, and the next landing,
-    the gait's first full step, is off its target by 22.6 mm sideways (the capture placement
-    moving the target at the touch-down command, as on the first landing below)."""
+    contacts and torques) on the same steps as before. The shipped settings have their own
+    test below (``test_the_shipped_lift_wait_lands_every_full_step_within_1_cm``)."""
     ctrl, rp = _params(request.param)
     ctrl = dataclasses.replace(
         ctrl, balance=dataclasses.replace(ctrl.balance, max_lift_wait_s=0.15)
@@ -166,18 +164,14 @@ def test_reported_cop_is_the_contact_force_cop(wbc):
         assert s.left.force_n + s.right.force_n == pytest.approx(fz, rel=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 9, round eight: with the full body's 0.03 s lift "
-    "wait the gait's first lift comes early and lands again after 70 ms, and the "
-    "next landing is 22.6 mm off its target sideways",
-)
 def test_the_shipped_lift_wait_lands_every_full_step_within_1_cm():
     """The ``stepping`` fixture's run with ``--robot mujoco``'s own controller settings (the
     TSID without its CoP task, as the fixture's): the landings after the first one that ends a
-    single support of at least 0.15 s land within 1 cm of their targets. Expected to fail today
-    (strict: it starts to pass, and this mark must go, once the first step is mended). The
-    first full step gets the 2 cm the fixture's test allows its first landing."""
+    single support of at least 0.15 s land within 1 cm of their targets, and that first one
+    within the 2 cm the fixture's test allows its first landing. A strict xfail in round
+    eight (4 cm capture margin: the first lift came early and landed again after 70 ms, and
+    the next landing was 22.6 mm off sideways); with round nine's 3 cm margin the first full
+    step lands 7.7 mm off and the next eight within 0.1 mm."""
     ctrl, rp = _params("tsid")
     rec = Recorder(MujocoRobot(rp))
     Simulation(PrescribedPilot(), TelelocomotionController(ctrl), rec).run(4.0)

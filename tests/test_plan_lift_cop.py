@@ -99,7 +99,7 @@ def test_a_dcm_outside_the_support_on_the_far_side_gets_no_lift_cop():
 # ---- the controller ----------------------------------------------------------------------------
 PLAN = {
     "robot": {"body": {"foot_width_m": 0.002}},
-    "controller": {"balance": {"capture_margin_m": 0.04, "refused_lift_shift_s": 0.1,
+    "controller": {"balance": {"capture_margin_m": 0.03, "refused_lift_shift_s": 0.1,
                                "max_lift_wait_s": 0.03, "plan_lift_cop": True}},
 }  # fmt: skip
 """``examples/lip-line-feet.toml`` less its ``double_support_cop`` (a test below checks the
@@ -145,14 +145,14 @@ def _balance(cfg: dict, **kw) -> dict:
 
 
 def test_the_plan_is_what_keeps_a_hull_line_foot_walk_up(tmp_path):
-    """Seed 0 of the hull LIP walk: with the 0.03 s lift wait and no plan the robot falls,
-    with the plan and the LIP's 0.15 s wait it stands and walks past 1.0 m, and with both (the
-    example's settings) too (over seeds 0..19: 15/20, 0/20 and 0/20 falls; docs/reproduction.md,
-    round eight). The plan, not the wait, keeps it up."""
+    """Seed 0 of the hull LIP walk, with round eight's 4 cm capture margin: with the 0.03 s
+    lift wait and no plan the robot falls, with the plan and the LIP's 0.15 s wait it stands
+    and walks past 1.0 m, and with both too (over seeds 0..19: 15/20, 0/20 and 0/20 falls;
+    docs/reproduction.md, round eight). The plan, not the wait, keeps it up."""
     from telelocomotion.experiments.run import run_experiment
 
     def walk(name, **kw):
-        cfg = _balance(_with("hull"), **kw)
+        cfg = _balance(_with("hull"), capture_margin_m=0.04, **kw)
         return run_experiment("walk", tmp_path / name, seed=0, config=cfg, figures=False).metrics
 
     wait_only = walk("wait", plan_lift_cop=False)

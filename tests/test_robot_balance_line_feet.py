@@ -124,4 +124,4 @@ def test_the_full_body_runs_with_the_shift_and_the_lip_without():
     _, body, _ = validate_config("walk", {}, "mujoco")
     assert lip.balance.refused_lift_shift_s is None
     assert body.balance.refused_lift_shift_s == pytest.approx(0.1)
-    assert body.balance.capture_margin_m == pytest.approx(0.04)
+    assert body.balance.capture_margin_m == pytest.approx(0.03)

@@ -30,16 +30,22 @@ ROBOTS = ("lip", "mujoco")
 FULL_BODY_CONTROLLER: dict[str, Any] = {
     "observer_tau_s": 0.1,
     "balance": {
-        "capture_margin_m": 0.04,
+        "capture_margin_m": 0.03,
         "refused_lift_shift_s": 0.1,
         "max_lift_wait_s": 0.03,
         "plan_lift_cop": True,
     },
-    # The lateral capture placement aims the predicted frontal DCM 4 cm (not 2 cm) inside the
-    # double support: the full body lands later than the LIP (its foot has to travel) and its
-    # CoP lags the command, so the DCM it reaches is further out than the LIP's prediction.
-    # Measured on the step-in-place experiment, seeds 1-4: 0/4 falls with 4 cm, and with
-    # 2 cm the frontal sway grew until a fall on seed 0.
+    # "capture_margin_m" (round nine; 4 cm from round one to eight, the LIP's 2 cm): the
+    # lateral capture placement aims the predicted frontal DCM 3 cm inside the double support.
+    # The margin enters every frontal rule (the placement, the lift check, the early landing,
+    # the guarded CoP): a wider margin lands the feet wider, and a DCM further inside the new
+    # stance foot then runs further during its single support, so the lifts the frontal check
+    # refuses, and the robot's steps out of phase with its pilot, grow with it. With round
+    # nine's observer, walk runs that ended fallen over seeds 0-39: 2 cm 7/20 (seeds 0-19
+    # only), 2.5 cm 3/40, 3 cm 1/40, 3.5 cm 4/40, 4 cm 8/40, 5 cm 20/20. Stepping in place
+    # and the push stay at 0/20 with 3 cm. The sideways push pays for it: 11/20 with 3 cm
+    # against 0/20 with 4 cm (the DCM outruns the widest step; docs/reproduction.md,
+    # "Round nine"); a user who needs it sets [controller.balance] capture_margin_m = 0.04.
     # "refused_lift_shift_s" (issue 9, round seven): a lift refused after a wide step, with the
     # sagittal DCM already past the feet, shifts the frontal CoP so that the lift becomes
     # admissible within 0.1 s, instead of the robot waiting in double support while its
