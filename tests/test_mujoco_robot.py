@@ -8,6 +8,7 @@ and the safe hold on a NaN or absurd command.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -280,3 +281,47 @@ def test_support_is_reported_from_loads_not_from_the_command(wbc):
     assert first_ssp > 0  # not on the tick it was commanded
     assert reported[first_ssp - 1][0] is Support.DOUBLE
     assert all(f < rp.contact_off_n for sup, f in reported[first_ssp:] if sup is Support.LEFT)
+
+
+def _push_estimates(states, tau_s: float, mass_kg: float, omega: float) -> np.ndarray:
+    """The LIP push observer's estimates (N, rows ``(F_x, F_y)``) over successive states."""
+    from telelocomotion.control.observers import LipPushObserver
+
+    obs, est, out = LipPushObserver(mass_kg, omega, tau_s), (0.0, 0.0), []
+    for prev, cur in itertools.pairwise(states):
+        est = obs.update(prev, cur, est)
+        out.append(est)
+    return np.array(out)
+
+
+def test_the_full_body_push_observer_keeps_a_push_and_damps_its_model_error(stepping):
+    """Why ``--robot mujoco`` low-passes the push observer at 0.1 s (``FULL_BODY_CONTROLLER``,
+    round nine; the LIP keeps 5 ms). Standing, a 30 N x 0.3 s push is estimated as well with
+    0.1 s as with 5 ms by its end (about 25 N: the LIP model's own shortfall on the full body),
+    and nothing before it. Stepping with no push, the LIP model's error reads as a push of
+    several newtons with 5 ms, which ``HMIforce`` passes to the pilot 3.7 times over; 0.1 s
+    cuts it to under a third on both axes."""
+    _, lip, _ = validate_config("push", {}, "lip")
+    _, ctrl, rp = validate_config("push", {}, "mujoco")
+    assert lip.observer_tau_s == pytest.approx(0.005) and ctrl.observer_tau_s == pytest.approx(0.1)
+    r, w, m = MujocoRobot(rp), rp.body.omega, rp.body.mass_kg
+    states = [r.state()]
+    for k in range(1300):
+        s = states[-1]
+        cmd = RobotCommand(
+            s.com_x_m + s.com_vx_mps / w, s.com_y_m + s.com_vy_mps / w, Support.DOUBLE
+        )
+        states.append(r.advance(0.001, cmd, (30.0, 0.0) if k >= 1000 else (0.0, 0.0)))
+    assert not states[-1].fell
+    slow, fast = (_push_estimates(states, tau, m, w) for tau in (0.1, 0.005))
+    assert np.abs(slow[500:1000]).max() < 0.5
+    assert slow[-1, 0] > 20.0 and slow[-1, 0] >= 0.95 * fast[-1, 0]
+    rec, _ = stepping
+    walked = [st for _c, st, *_ in rec.ticks]
+    body = rec.robot.params.body
+    slow, fast = (
+        _push_estimates(walked, tau, body.mass_kg, body.omega)[1000:] for tau in (0.1, 0.005)
+    )
+    rms_slow, rms_fast = np.sqrt((slow**2).mean(axis=0)), np.sqrt((fast**2).mean(axis=0))
+    assert rms_fast[0] > 2.0 and rms_fast[1] > 2.0  # the model error is there to damp
+    assert np.all(rms_slow < rms_fast / 3.0)

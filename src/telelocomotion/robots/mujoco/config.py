@@ -65,7 +65,9 @@ FULL_BODY_CONTROLLER: dict[str, Any] = {
     # 0.1 s low-pass (cut-off 1.6 Hz, under the 3 Hz stepping) leaves the 30 N x 0.3 s push
     # felt (peak torso force 147 N against 149 N) and takes the walk's standing runs from
     # 0.51 to 1.25 m (7 of 17 short of 1.0 m) to 1.15 to 1.31 m (none short), and the
-    # sideways push from 4/20 falls to 0/20 (docs/reproduction.md, "Round nine").
+    # sideways push from 4/20 falls to 0/20, both with the 4 cm margin of the time
+    # (docs/reproduction.md, "Round nine"; tests/test_mujoco_robot.py holds the push kept
+    # and the model error cut to under a third).
 }
 
 
