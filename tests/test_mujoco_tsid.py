@@ -231,7 +231,7 @@ def test_tsid_qp_assembly_is_the_dense_assembly_bit_for_bit(monkeypatch):
             a = self._dense(3)
             for c in range(3):
                 a[c, self.nv + c :: 3] = 1.0
-            terms.append((a, b.copy(), self.momentum_w))
+            terms.append((a, np.array(b, dtype=float), self.momentum_w))
 
         def add_cop(self, d, w) -> None:
             super().add_cop(d, w)
@@ -239,11 +239,18 @@ def test_tsid_qp_assembly_is_the_dense_assembly_bit_for_bit(monkeypatch):
             a[0, self.nv + 2 :: 3] = d
             terms.append((a, np.zeros(1), w))
 
+        def add_cop_xy(self, dx, dy, wx, wy) -> None:
+            super().add_cop_xy(dx, dy, wx, wy)
+            for d, w in ((dx, wx), (dy, wy)):
+                a = self._dense(1)
+                a[0, self.nv + 2 :: 3] = d
+                terms.append((a, np.zeros(1), w))
+
         def add_joint_targets(self, b, w) -> None:
             super().add_joint_targets(b, w)
             a = self._dense(self.nv - 6)
             a[:, 6 : self.nv] = np.eye(self.nv - 6)
-            terms.append((a, b.copy(), w))
+            terms.append((a, np.array(b, dtype=float), w))
 
         def add_force_rate(self, f_prev) -> None:
             super().add_force_rate(f_prev)

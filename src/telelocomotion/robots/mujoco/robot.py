@@ -125,6 +125,8 @@ class MujocoRobotParams:
 
 
 _MODEL_CACHE: dict = {}
+_NO_FORCES = np.zeros((0, 3))
+_NO_FORCES.flags.writeable = False
 
 
 def _model(g: BipedGeometry):
@@ -143,25 +145,45 @@ def _clip_inside(v: float, lo: float, hi: float, margin: float) -> float:
 
 class _TsidBuffers:
     """The TSID QP's arrays for one number of held feet (two contact points each), kept
-    between physics steps: its :class:`~.tsid.TsidQP`, the contact Jacobians, the held feet's
-    constraint rows and the cost rows (their zero columns stay zero)."""
+    between physics steps: its :class:`~.tsid.TsidQP`, the contact Jacobians (and a view of
+    each point's three rows, MuJoCo's output), the held feet's constraint rows (a view of
+    each foot's five), the cost rows (their zero columns stay zero), and the index maps that
+    put the moment rows of the angular momentum term in place in one gather and one scatter.
+    """
 
     def __init__(self, nv: int, n_held: int, w: WbcParams) -> None:
         t = w.tsid
         nf = 6 * n_held
+        k = 2 * n_held
         reg = np.concatenate([np.full(nv, t.qdd_reg), np.full(nf, t.force_reg)])
         self.qp = qp = TsidQP(nv, n_held, w.mu, reg, t.momentum_weight, t.force_rate_weight)
         n = qp.n
         self.jc = np.zeros((nf, nv))
+        self.jc_rows = [self.jc[3 * i : 3 * i + 3] for i in range(k)]
         self.eq_a = np.zeros((5 * n_held, nv))
         self.eq_b = np.zeros(5 * n_held)
+        self.eq_a_rows = [self.eq_a[5 * i : 5 * i + 5] for i in range(n_held)]
         self.adot = np.zeros((5, nv))
+        self.acc = np.zeros(5 * n_held)  # Jdot qd and J qd of the held feet's rows
+        self.vel = np.zeros(5 * n_held)
         self.swing_a = np.zeros((5, n))
         self.swing_b = np.zeros(5)
         self.ang_a = np.zeros((3, n))
-        self.moment_rows = self.ang_a[:, nv:]
+        # The moment rows r x f (wrench_matrix's rows 3-5) on the forces' columns: entry
+        # (row, 3 i + col) of ang_a[:, nv:] is sign * r[i, comp], the negated ones first.
+        entries = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (1, 0, 2), (2, 1, 0))
+        self.moment_n_neg = 3 * k
+        self.moment_src = np.array(
+            [3 * i + comp for _, _, comp in entries[:3] for i in range(k)]
+            + [3 * i + comp for _, _, comp in entries[3:] for i in range(k)],
+            dtype=np.intp,
+        )
+        self.moment_dst = np.array(
+            [row * n + nv + 3 * i + col for row, col, _ in entries[:3] for i in range(k)]
+            + [row * n + nv + 3 * i + col for row, col, _ in entries[3:] for i in range(k)],
+            dtype=np.intp,
+        )
         self.att_a = np.zeros((3, n))
-        self.f_prev = np.zeros(nf)
 
 
 class MujocoRobot:
@@ -202,10 +224,20 @@ class MujocoRobot:
         self._torso = info.torso_body
         # Contact geoms -> (leg, point index 0 toe / 1 heel)
         self._geom_leg = {}
-        self._leg_geoms = [np.array(pair) for pair in info.contact_geoms]
         for leg, pair in enumerate(info.contact_geoms):
             for k, gid in enumerate(pair):
                 self._geom_leg[gid] = (leg, k)
+        # Per set of held legs: the contact geoms (toe, heel of each, left first), their
+        # (leg, toe/heel) keys and their rows 2 leg + toe/heel in the (4, 3) point arrays (a
+        # slice: the held legs' points are consecutive rows).
+        self._held_sets = {
+            legs: (
+                np.array([g for leg in legs for g in info.contact_geoms[leg]], dtype=np.intp),
+                tuple((leg, k) for leg in legs for k in (0, 1)),
+                slice(2 * legs[0], 2 * legs[-1] + 2) if legs else slice(0, 0),
+            )
+            for legs in ((), (0,), (1,), (0, 1))
+        }
         self._hip_jnt = [
             [model.joint(f"{side}_{n}").id for n in ("hip_yaw", "hip_roll", "hip_pitch")]
             for side in ("left", "right")
@@ -215,8 +247,10 @@ class MujocoRobot:
         self._jacp_dot = np.zeros((3, model.nv))
         self._jacr_dot = np.zeros((3, model.nv))
         self._mfull = np.zeros((model.nv, model.nv))
+        self._h = np.zeros(model.nv)
+        self._q_nominal = info.qpos0[7:].tolist()
         self._tsid_bufs: dict[int, _TsidBuffers] = {}
-        self._contact_buf = np.zeros(6)
+        self._contact_buf = np.zeros((4, 6))  # mj_contactForce's output, a row a contact
         self._neg_tau_max = -self._tau_max
         self._tau_lim98 = 0.98 * self._tau_max
         self._neg_tau_lim98 = -self._tau_lim98
@@ -238,7 +272,8 @@ class MujocoRobot:
         self._ref_v = [np.zeros(3), np.zeros(3)]
         self._target = [None, None]  # latched landing target (x, y) per leg
         self._unload_from = [0.0, 0.0]
-        self._f_prev: dict[tuple[int, int], np.ndarray] = {}
+        self._f_prev = np.zeros((4, 3))
+        """The last QP's force on each contact point, row ``2 leg + toe/heel`` (0: none)."""
         # Estimated outputs.
         self.loads = [0.0, 0.0]
         self.point_forces = np.zeros((2, 2, 3))
@@ -254,7 +289,8 @@ class MujocoRobot:
         self.qp_failures = 0
         self.tau_des = np.zeros(10)
         """Joint torques the controller asked for in the last step, before any clipping."""
-        self.qp_forces: dict[tuple[int, int], np.ndarray] = {}
+        self._qp_keys: tuple[tuple[int, int], ...] = ()
+        self._qp_f3 = _NO_FORCES
         self._airborne_s = 0.0
         self._last_cmd_ssp = False
         self.t = 0.0
@@ -306,6 +342,12 @@ class MujocoRobot:
             self.cop_y,
             self.fell,
         )
+
+    @property
+    def qp_forces(self) -> dict[tuple[int, int], np.ndarray]:
+        """The last QP's force (world, N) on each loaded contact point, by ``(leg, toe/heel)``
+        (built when asked: views of the QP's solution)."""
+        return dict(zip(self._qp_keys, self._qp_f3, strict=True))
 
     @property
     def com_height_m(self) -> float:
@@ -450,8 +492,7 @@ class MujocoRobot:
             ):  # touch-down: a stance leg again, its load ramped in
                 self.mode[leg] = LegMode.STANCE
                 self._mode_t[leg] = 0.0
-                self._f_prev.pop((leg, 0), None)
-                self._f_prev.pop((leg, 1), None)
+                self._f_prev[2 * leg : 2 * leg + 2] = 0.0
 
     def _lift(self, leg: int) -> None:
         d = self.data
@@ -467,12 +508,11 @@ class MujocoRobot:
         mj, m, d = self._mj, self.model, self.data
         w = self._w
         info = self.info
-        points, keys, lo, hi = self._contact_points()
+        pts, keys, rows, lo, hi = self._contact_points()
         tau = d.qfrc_bias[6:].copy()
-        self.qp_forces = {}
-        if not points:
+        self._qp_keys, self._qp_f3 = (), _NO_FORCES
+        if not len(pts):
             return tau
-        pts = np.array(points)
         # CoP: the command's, clipped to the active points' bounding box less the margin (a
         # foot whose CoP sits on its toe or heel rocks about it).
         px = _clip_inside(cmd.cop_x_m, pts[:, 0].min(), pts[:, 0].max(), w.cop_margin_m)
@@ -487,9 +527,9 @@ class MujocoRobot:
         jt_rows = []
         joints = []
         jacp = self._jacp
-        ncol = len(points)
+        ncol = len(pts)
         jt = np.zeros((10, 3 * ncol))
-        for i, ((leg, _), pt) in enumerate(zip(keys, points, strict=True)):
+        for i, ((leg, _), pt) in enumerate(zip(keys, pts, strict=True)):
             mj.mj_jac(m, d, jacp, None, pt, info.foot_bodies[leg])
             jt[5 * leg : 5 * leg + 5, 3 * i : 3 * i + 3] = jacp[:, 6 + 5 * leg : 11 + 5 * leg].T
             if leg not in joints:
@@ -510,7 +550,7 @@ class MujocoRobot:
         bias = np.concatenate([tau[5 * leg : 5 * leg + 5] for leg in joints])
         lim = np.concatenate([self._tau_max[5 * leg : 5 * leg + 5] for leg in joints])
         # tau = bias - jt f within +-lim  <=>  bias - lim <= jt f <= bias + lim
-        f_prev = np.concatenate([self._f_prev.get(k, np.zeros(3)) for k in keys])
+        f_prev = self._f_prev[rows].reshape(-1)  # a view, read before the write below
         res = distribute_forces(
             g, w_des, self._weights, np.array(lo), np.array(hi), w.mu, f_prev,
             w.force_rate_weight, w.force_reg, jts, bias - 0.98 * lim, bias + 0.98 * lim,
@@ -519,22 +559,26 @@ class MujocoRobot:
             self.qp_failures += 1
         f = res.forces
         tau = tau - jt @ f
-        for i, k in enumerate(keys):
-            self._f_prev[k] = f[3 * i : 3 * i + 3]
-            self.qp_forces[k] = f[3 * i : 3 * i + 3]
+        self._f_prev[rows] = f3 = f.reshape(-1, 3)
+        self._qp_keys, self._qp_f3 = keys, f3
         return tau
 
     # ------------------------------------------------------------------ TSID (both legs)
     def _contact_points(self):
-        """The loaded contact points: positions, ``(leg, toe/heel)`` keys, ``f_z`` bounds."""
-        d, w, r = self.data, self._w, self._r
-        points, keys, lo, hi = [], [], [], []
+        """The loaded contact points: positions (k x 3, world, on the ground: the toe and heel
+        spheres' lowest points), ``(leg, toe/heel)`` keys, their rows in :attr:`_f_prev`,
+        ``f_z`` bounds. The positions come from one gather of ``geom_xpos``."""
+        w = self._w
+        mode = self.mode
+        held_legs = []
+        lo, hi = [], []
         for leg in (0, 1):
-            mode = self.mode[leg]
-            if mode is LegMode.SWING:
+            m_leg = mode[leg]
+            if m_leg is LegMode.SWING:
                 continue
+            held_legs.append(leg)
             ramp = w.load_ramp_s
-            if mode is LegMode.UNLOAD:
+            if m_leg is LegMode.UNLOAD:
                 cap = self._unload_from[leg] * max(0.0, 1.0 - self._mode_t[leg] / ramp) * 0.5
                 f_lo = 0.0
             elif self._mode_t[leg] < ramp:  # newly landed: its load ramps in
@@ -542,14 +586,13 @@ class MujocoRobot:
                 f_lo = 0.0
             else:
                 cap, f_lo = self._fz_full, w.fz_min_n
-            pts = d.geom_xpos[self._leg_geoms[leg]]  # toe and heel (a copy)
-            pts[:, 2] -= r
-            points += (pts[0], pts[1])
-            keys += ((leg, 0), (leg, 1))
             f_hi = max(cap, f_lo)
             lo += (f_lo, f_lo)
             hi += (f_hi, f_hi)
-        return points, keys, lo, hi
+        geoms, keys, rows = self._held_sets[tuple(held_legs)]
+        pts = self.data.geom_xpos[geoms]  # toe and heel of each held leg (a copy)
+        pts[:, 2] -= self._r
+        return pts, keys, rows, lo, hi
 
     def _tsid_buffers(self, n_held: int) -> _TsidBuffers:
         b = self._tsid_bufs.get(n_held)
@@ -563,127 +606,167 @@ class MujocoRobot:
 
         Its arrays are kept per number of held feet (:class:`_TsidBuffers`) and the cost is
         accumulated term by term (:class:`~.tsid.TsidQP`): the same floating-point operations
-        as assembling every term densely (:func:`~.tsid.solve_tsid_dense`)."""
+        as assembling every term densely (:func:`~.tsid.solve_tsid_dense`). MuJoCo writes the
+        held feet's Jacobians straight into their constraint rows; the arithmetic on 3- and
+        5-vectors (swing foot, CoM, torso attitude) is done on Python floats, the same IEEE
+        operations in the same order as on the arrays, the elementwise steps of the two held
+        feet's rows at once; every matrix product is the numpy (BLAS) product it was."""
         mj, m, d = self._mj, self.model, self.data
         w, t, info = self._w, self._w.tsid, self.info
-        nv = m.nv
         mfull = self._mfull
         mj.mj_fullM(m, d, mfull)
-        h = d.qfrc_bias - d.qfrc_passive
+        h = np.subtract(d.qfrc_bias, d.qfrc_passive, out=self._h)
         qd = d.qvel
-        points, keys, lo, hi = self._contact_points()
-        bufs = self._tsid_bufs.get(len(points) // 2) or self._tsid_buffers(len(points) // 2)
+        pts, keys, rows, lo, hi = self._contact_points()
+        k = len(pts)
+        bufs = self._tsid_bufs.get(k // 2) or self._tsid_buffers(k // 2)
         qp = bufs.qp
         qp.reset()
-        jacp, jacr = self._jacp, self._jacr
-        jc = bufs.jc
-        for i, ((leg, _), pt) in enumerate(zip(keys, points, strict=True)):
-            mj.mj_jac(m, d, jc[3 * i : 3 * i + 3], None, pt, info.foot_bodies[leg])
-        jpd, jrd = self._jacp_dot, self._jacr_dot
-        adot = bufs.adot
+        bodies = info.foot_bodies
+        for jc_i, pt, (leg, _) in zip(bufs.jc_rows, pts, keys, strict=True):
+            mj.mj_jac(m, d, jc_i, None, pt, bodies[leg])
+        jacr, jrd = self._jacr, self._jacr_dot
+        adot, acc, vel = bufs.adot, bufs.acc, bufs.vel
         held = 0
+        modes = self.mode
         for leg in (0, 1):
             site = info.sole_sites[leg]
-            body = info.foot_bodies[leg]
-            mj.mj_jacSite(m, d, jacp, jacr, site)
-            mj.mj_jacDot(m, d, jpd, jrd, d.site_xpos[site], body)
-            if self.mode[leg] is not LegMode.SWING:  # held: linear, and pitch and yaw
-                rf = d.xmat[body].reshape(3, 3)
-                a = bufs.eq_a[5 * held : 5 * held + 5]
-                a[:3] = jacp
-                np.matmul(rf[:, 1], jacr, out=a[3])
-                np.matmul(rf[:, 2], jacr, out=a[4])
-                adot[:3] = jpd
-                np.matmul(rf[:, 1], jrd, out=adot[3])
-                np.matmul(rf[:, 2], jrd, out=adot[4])
-                bufs.eq_b[5 * held : 5 * held + 5] = -(adot @ qd) - t.contact_kd * (a @ qd)
+            if modes[leg] is not LegMode.SWING:  # held: linear, and pitch and yaw
+                a = bufs.eq_a_rows[held]
+                mj.mj_jacSite(m, d, a[:3], jacr, site)
+                mj.mj_jacDot(m, d, adot[:3], jrd, d.site_xpos[site], bodies[leg])
+                rf = d.xmat[bodies[leg]].reshape(3, 3)
+                ry, rz = rf[:, 1], rf[:, 2]
+                np.matmul(ry, jacr, out=a[3])
+                np.matmul(rz, jacr, out=a[4])
+                np.matmul(ry, jrd, out=adot[3])
+                np.matmul(rz, jrd, out=adot[4])
+                np.matmul(adot, qd, out=acc[5 * held : 5 * held + 5])
+                np.matmul(a, qd, out=vel[5 * held : 5 * held + 5])
                 held += 1
-                continue
-            v0 = self._ref_v[leg].copy()
-            self._advance_reference(leg, cmd, cmd.support is not Support.DOUBLE, dt)
-            a_ref = (self._ref_v[leg] - v0) / dt
-            p_s = d.site_xpos[site]
-            v_lin = jacp @ qd
-            w_ang = jacr @ qd
-            err_r = rotation_error(d.site_xmat[site].reshape(3, 3))
-            b_sw = bufs.swing_b
-            b_sw[:3] = (
-                a_ref
-                + t.swing_kp * (self._ref_p[leg] - p_s)
-                + t.swing_kd * (self._ref_v[leg] - v_lin)
-                - jpd @ qd
-            )
-            b_sw[3:] = t.swing_kp * err_r[1:3] - t.swing_kd * w_ang[1:3] - (jrd @ qd)[1:3]
-            a = bufs.swing_a
-            a[:3, :nv] = jacp
-            a[3:, :nv] = jacr[1:3]
-            qp.add_rows(a, b_sw, t.swing_weight)
+            else:
+                self._tsid_swing_term(qp, bufs, leg, site, cmd, dt)
+        if held:  # eq_b = -(Jdot qd) - k_c (J qd), each held foot's five rows
+            np.negative(acc, out=acc)
+            vel *= t.contact_kd
+            np.subtract(acc, vel, out=bufs.eq_b)
         # Linear momentum (on f): the LIP's horizontal force for the clipped CoP, F_z from the
         # height PD (as the force QP's wrench).
-        if points:
-            pts = np.array(points)
+        if k:
+            c0, c1, c2 = com.tolist()
             xs, ys, _ = zip(*pts.tolist(), strict=True)  # min and max are exact on floats
             px = _clip_inside(cmd.cop_x_m, min(xs), max(xs), w.cop_margin_m)
             py = _clip_inside(cmd.cop_y_m, min(ys), max(ys), w.cop_margin_m)
             vz = float(self._vcom[2])
-            cz = max(0.2, float(com[2]))
+            cz = max(0.2, c2)
             fz = self._mass * (self._grav + w.height_kp * (self._h0 - cz) - w.height_kd * vz)
             fz = max(0.3 * self._mass * self._grav, fz)
-            b_mom = np.array([fz * (com[0] - px) / cz, fz * (com[1] - py) / cz, fz])
-            qp.add_force_sum(b_mom)
-            cop_w = (t.cop_weight_x, t.cop_weight_y)
-            for axis, p_c in enumerate((px, py)):  # the force acts at the commanded CoP
-                if cop_w[axis] > 0.0:
-                    qp.add_cop(pts[:, axis] - p_c, cop_w[axis])
-            # Centroidal angular momentum: the moment rows of wrench_matrix (r x f).
-            r = pts - com
-            g = bufs.moment_rows
-            g[0, 1::3], g[0, 2::3] = -r[:, 2], r[:, 1]
-            g[1, 0::3], g[1, 2::3] = r[:, 2], -r[:, 0]
-            g[2, 0::3], g[2, 1::3] = -r[:, 1], r[:, 0]
+            qp.add_force_sum((fz * (c0 - px) / cz, fz * (c1 - py) / cz, fz))
+            wx, wy = t.cop_weight_x, t.cop_weight_y  # the force acts at the commanded CoP
+            if wx > 0.0 and wy > 0.0:
+                qp.add_cop_xy([x - px for x in xs], [y - py for y in ys], wx, wy)
+            else:
+                if wx > 0.0:
+                    qp.add_cop(pts[:, 0] - px, wx)
+                if wy > 0.0:
+                    qp.add_cop(pts[:, 1] - py, wy)
+            # Centroidal angular momentum: the moment rows of wrench_matrix (r x f), put in
+            # place by one gather and one scatter (:class:`_TsidBuffers`).
+            vals = (pts - com).take(bufs.moment_src)
+            neg = vals[: bufs.moment_n_neg]
+            np.negative(neg, out=neg)
+            bufs.ang_a.put(bufs.moment_dst, vals)
             mj.mj_subtreeVel(m, d)
-            ang = d.subtree_angmom[self._torso]
-            qp.add_rows(bufs.ang_a, -t.angular_gain * ang, t.angular_weight)
+            l0, l1, l2 = d.subtree_angmom[self._torso].tolist()
+            g_l = -t.angular_gain
+            qp.add_rows(bufs.ang_a, np.array((g_l * l0, g_l * l1, g_l * l2)), t.angular_weight)
         # Torso attitude: world angular acceleration R qdd[3:6] (the free joint's angular
-        # velocity is in the body frame, and d/dt (R w_b) = R dw_b).
-        rmat = d.xmat[self._torso].reshape(3, 3)
-        err = rotation_error(rmat)
+        # velocity is in the body frame, and d/dt (R w_b) = R dw_b). rotation_error's terms.
+        xm = d.xmat[self._torso]
+        rmat = xm.reshape(3, 3)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = xm.tolist()
+        e0, e1, e2 = 0.5 * (r5 - r7), 0.5 * (r6 - r2), 0.5 * (r1 - r3)
+        o0, o1, o2 = (rmat @ qd[3:6]).tolist()
+        kp, kd = t.attitude_kp, t.attitude_kd
         a = bufs.att_a
-        b = t.attitude_kp * err - t.attitude_kd * (rmat @ qd[3:6])
-        if t.attitude_soft_rad > 0.0:  # held harder the further it is off upright
-            scale = np.sqrt(1.0 + (err / t.attitude_soft_rad) ** 2)
-            np.multiply(rmat, scale[:, None], out=a[:, 3:6])
-            b = b * scale
+        soft = t.attitude_soft_rad
+        if soft > 0.0:  # held harder the further it is off upright
+            q0, q1, q2 = e0 / soft, e1 / soft, e2 / soft
+            s0, s1, s2 = (
+                math.sqrt(1.0 + q0 * q0), math.sqrt(1.0 + q1 * q1), math.sqrt(1.0 + q2 * q2)
+            )  # fmt: skip
+            a[:, 3:6] = ((r0 * s0, r1 * s0, r2 * s0), (r3 * s1, r4 * s1, r5 * s1),
+                         (r6 * s2, r7 * s2, r8 * s2))  # fmt: skip
+            b = ((kp * e0 - kd * o0) * s0, (kp * e1 - kd * o1) * s1, (kp * e2 - kd * o2) * s2)
         else:
             a[:, 3:6] = rmat
-        qp.add_rows(a, b, t.attitude_weight)
+            b = (kp * e0 - kd * o0, kp * e1 - kd * o1, kp * e2 - kd * o2)
+        qp.add_rows(a, np.array(b), t.attitude_weight)
         # Posture.
+        kp, kd = t.posture_kp, t.posture_kd
         qp.add_joint_targets(
-            t.posture_kp * (info.qpos0[7:] - d.qpos[7:]) - t.posture_kd * qd[6:],
+            [
+                kp * (q0 - q) - kd * v
+                for q0, q, v in zip(
+                    self._q_nominal, d.qpos[7:].tolist(), qd[6:].tolist(), strict=True
+                )
+            ],
             t.posture_weight,
         )
-        if points:
-            f_prev = bufs.f_prev
-            for i, k in enumerate(keys):
-                f_prev[3 * i : 3 * i + 3] = self._f_prev.get(k, 0.0)
-            qp.add_force_rate(f_prev)
+        if k:
+            qp.add_force_rate(self._f_prev[rows].reshape(-1))  # a view, read before the write
         res = solve_tsid(
-            qp, mfull, h, jc, bufs.eq_a, bufs.eq_b, lo, hi, self._tau_lim98, self._neg_tau_lim98
-        )
-        for leg in (0, 1):
-            self._swing_w[leg] = 1.0 if self.mode[leg] is LegMode.SWING else 0.0
-        if res.exitflag < 0 or not np.isfinite(res.tau).all():
+            qp, mfull, h, bufs.jc, bufs.eq_a, bufs.eq_b, lo, hi, self._tau_lim98,
+            self._neg_tau_lim98,
+        )  # fmt: skip
+        sw = self._swing_w
+        sw[0] = 1.0 if modes[0] is LegMode.SWING else 0.0
+        sw[1] = 1.0 if modes[1] is LegMode.SWING else 0.0
+        if res.exitflag < 0 or not all(map(math.isfinite, res.tau.tolist())):
             self.qp_failures += 1
             return None
         if res.exitflag < 1:
             self.qp_failures += 1
-        f = res.forces
-        self.qp_forces = {}
-        for i, k in enumerate(keys):
-            self._f_prev[k] = f[3 * i : 3 * i + 3]
-            self.qp_forces[k] = f[3 * i : 3 * i + 3]
+        f3 = res.forces.reshape(k, 3)
+        self._f_prev[rows] = f3
+        self._qp_keys, self._qp_f3 = keys, f3
         self.qdd_des = res.qdd
         return res.tau
+
+    def _tsid_swing_term(
+        self, qp: TsidQP, bufs: _TsidBuffers, leg: int, site: int, cmd: RobotCommand, dt: float
+    ) -> None:
+        """The swing foot's cost rows: ``J qdd + Jdot qd = a_r + k_p (p_r - p) + k_d (v_r - v)``
+        on the sole's position and its pitch and yaw (rotation_error's y and z), after one step
+        of the reference filter."""
+        mj, m, d, t = self._mj, self.model, self.data, self._w.tsid
+        qd = d.qvel
+        jacp, jacr, jpd, jrd = self._jacp, self._jacr, self._jacp_dot, self._jacr_dot
+        mj.mj_jacSite(m, d, jacp, jacr, site)
+        mj.mj_jacDot(m, d, jpd, jrd, d.site_xpos[site], self.info.foot_bodies[leg])
+        v0x, v0y, v0z = self._ref_v[leg].tolist()
+        self._advance_reference(leg, cmd, cmd.support is not Support.DOUBLE, dt)
+        p0, p1, p2 = self._ref_p[leg].tolist()
+        v0, v1, v2 = self._ref_v[leg].tolist()
+        s0, s1, s2 = d.site_xpos[site].tolist()
+        l0, l1, l2 = (jacp @ qd).tolist()
+        _, w1, w2 = (jacr @ qd).tolist()
+        j0, j1, j2 = (jpd @ qd).tolist()
+        _, k1, k2 = (jrd @ qd).tolist()
+        _, sm1, sm2, sm3, _, _, sm6, _, _ = d.site_xmat[site].tolist()
+        ey, ez = 0.5 * (sm6 - sm2), 0.5 * (sm1 - sm3)
+        kp, kd = t.swing_kp, t.swing_kd
+        bufs.swing_b[:] = (
+            (v0 - v0x) / dt + kp * (p0 - s0) + kd * (v0 - l0) - j0,
+            (v1 - v0y) / dt + kp * (p1 - s1) + kd * (v1 - l1) - j1,
+            (v2 - v0z) / dt + kp * (p2 - s2) + kd * (v2 - l2) - j2,
+            kp * ey - kd * w1 - k1,
+            kp * ez - kd * w2 - k2,
+        )
+        a = bufs.swing_a
+        a[:3, : m.nv] = jacp
+        a[3:, : m.nv] = jacr[1:3]
+        qp.add_rows(a, bufs.swing_b, t.swing_weight)
 
     # ------------------------------------------------------------------ swing (IK + PD)
     def _swing_torques(self, cmd: RobotCommand, dt: float) -> np.ndarray:
@@ -730,56 +813,75 @@ class MujocoRobot:
         return tau
 
     def _advance_reference(self, leg: int, cmd: RobotCommand, ssp: bool, dt: float) -> None:
+        """One step of the swing foot's critically damped reference filter toward the swing
+        target (or, landing, down onto it). Its 3-vectors in Python floats: the same IEEE
+        operations, in the same order, as on the arrays."""
         w = self._w
         tgt = self._target[leg]
         p, v = self._ref_p[leg], self._ref_v[leg]
+        px, py, pz = p.tolist()
+        vx, vy, vz = v.tolist()
         if tgt is None:
-            tgt = (float(p[0]), float(p[1]))
+            tgt = (px, py)
         commanded = cmd.support.swing
         if ssp and commanded is not None and int(commanded) == leg:
-            wants = np.array([tgt[0], tgt[1], max(cmd.swing_z_m, self.params.min_clearance_m)])
+            wz = max(cmd.swing_z_m, self.params.min_clearance_m)
         else:  # landing: stay clear of the ground until the foot is over its target, then
             # drive it down through the ground until the contact carries load (touch-down)
-            dist = math.hypot(tgt[0] - p[0], tgt[1] - p[1])
-            z = min(w.landing_hover_m, dist, max(float(p[2]), w.landing_clearance_m)) - 0.003
-            wants = np.array([tgt[0], tgt[1], z if z > 0.002 else -w.landing_depth_m])
+            dist = math.hypot(tgt[0] - px, tgt[1] - py)
+            z = min(w.landing_hover_m, dist, max(pz, w.landing_clearance_m)) - 0.003
+            wz = z if z > 0.002 else -w.landing_depth_m
         om = w.swing_omega
-        a = om * om * (wants - p) - 2.0 * om * v
-        v += a * dt
-        vmin = -(w.landing_speed_mps + w.landing_gain * max(0.0, float(p[2])))
-        if v[2] < vmin:
-            v[2] = vmin
-        p += v * dt
+        k_p, k_d = om * om, 2.0 * om
+        vx += (k_p * (tgt[0] - px) - k_d * vx) * dt
+        vy += (k_p * (tgt[1] - py) - k_d * vy) * dt
+        vz += (k_p * (wz - pz) - k_d * vz) * dt
+        vmin = -(w.landing_speed_mps + w.landing_gain * max(0.0, pz))
+        if vz < vmin:
+            vz = vmin
+        v[:] = (vx, vy, vz)
+        p[:] = (px + vx * dt, py + vy * dt, pz + vz * dt)
 
     # ------------------------------------------------------------------ estimation
     def _read_contacts(self) -> None:
+        """Each foot-floor contact's force (``mj_contactForce``, contact frame) turned into the
+        world by one stacked product with the contact frames (``frame^T f``, per contact the
+        same product as one at a time), summed per point in contact order; the loads; the CoP.
+        """
         mj, m, d = self._mj, self.model, self.data
         forces = self.point_forces
         forces[:] = 0.0
-        buf = self._contact_buf
-        fz_sum = px = py = 0.0
         gl = self._geom_leg
         floor = self.info.floor_geom
         con = d.contact  # the fields of all contacts at once (one wrapper each, not per contact)
-        geom1, geom2, frames, pos = con.geom1, con.geom2, con.frame, con.pos
-        for i in range(d.ncon):
-            g1, g2 = int(geom1[i]), int(geom2[i])
+        buf = self._contact_buf
+        if len(buf) < d.ncon:
+            buf = self._contact_buf = np.zeros((d.ncon, 6))
+        sel, rows = [], []
+        for i, (g1, g2) in enumerate(zip(con.geom1.tolist(), con.geom2.tolist(), strict=True)):
             if g1 == floor and g2 in gl:
                 leg, k = gl[g2]
-            else:
-                continue
-            mj.mj_contactForce(m, d, i, buf)
-            f = frames[i].reshape(3, 3).T @ buf[:3]
-            forces[leg, k] += f
-            fz = f[2]
-            fz_sum += fz
-            px += fz * pos[i, 0]
-            py += fz * pos[i, 1]
+                mj.mj_contactForce(m, d, i, buf[len(sel)])
+                sel.append(i)
+                rows.append(2 * leg + k)
+        fz_sum = px = py = 0.0
+        if sel:
+            c = len(sel)
+            frames = con.frame.reshape(-1, 3, 3)
+            pos = con.pos
+            if c < len(frames):
+                frames, pos = frames[sel], pos[sel]
+            f = np.matmul(frames.transpose(0, 2, 1), buf[:c, :3, None])[:, :, 0]
+            np.add.at(forces.reshape(4, 3), rows, f)
+            for fz, (x, y, _) in zip(f[:, 2].tolist(), pos.tolist(), strict=True):
+                fz_sum += fz
+                px += fz * x
+                py += fz * y
         # A foot's load: its two points' f_z, one sum (as .sum(); neither is ever -0).
         fz = forces[:, :, 2].tolist()
         self.loads = [fz[0][0] + fz[0][1], fz[1][0] + fz[1][1]]
         if fz_sum > 1e-6:
-            self.cop_x, self.cop_y = px / fz_sum, py / fz_sum
+            self.cop_x, self.cop_y = np.float64(px / fz_sum), np.float64(py / fz_sum)
 
     def _estimate(self) -> None:
         mj, m, d = self._mj, self.model, self.data

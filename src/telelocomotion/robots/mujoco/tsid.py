@@ -221,8 +221,8 @@ class TsidQP:
     only: adding an exact ``+-0`` is a no-op (the Hessian and gradient never hold ``-0``), so
     the QP daqp sees is the same, bit for bit, for finite inputs
     (``tests/test_mujoco_tsid.py`` checks it against the dense assembly). The terms go in the
-    dense assembly's order: swing foot, linear momentum, CoP, angular momentum, attitude,
-    posture, force rate.
+    dense assembly's order: swing foot, linear momentum, CoP (x, then y), angular momentum,
+    attitude, posture, force rate.
     """
 
     def __init__(
@@ -268,6 +268,14 @@ class TsidQP:
             self.bl[n_eq:nb] = -1e30
         self._cu = self.bu[n_eq + 4 : nb : 5]
         self._cl = self.bl[n_eq + 4 : nb : 5]
+        # Views of the blocks solve_tsid writes each solve, and of the QP without torque rows.
+        a, bu, bl = self.a, self.bu, self.bl
+        self._a_base_q, self._a_base_f, self._a_eq = a[:6, :nv], a[:6, nv:], a[6:n_eq, :nv]
+        self._a_tau_q, self._a_tau_f = a[nb:, :nv], a[nb:, nv:]
+        self._bu_base, self._bu_eq = bu[:6], bu[6:n_eq]
+        self._bu_tau, self._bl_tau = bu[nb:], bl[nb:]
+        self._bu_all_eq, self._bl_all_eq = bu[:n_eq], bl[:n_eq]
+        self._no_tau = (a[:nb], bu[:nb], bl[:nb], self.sense[:nb])
 
     def reset(self) -> None:
         """Start a tick's cost: its constant part alone."""
@@ -275,19 +283,29 @@ class TsidQP:
         self.grad[:] = 0.0
 
     def add_rows(self, a: np.ndarray, b: np.ndarray, w: float) -> None:
-        """``w ||a x - b||^2``, ``a`` (r x n) on the whole ``x``: ``a^T a`` and ``a^T b``."""
+        """``w ||a x - b||^2``, ``a`` (r x n) on the whole ``x``: ``a^T a`` and ``a^T b`` (at
+        ``w = 1`` the products are not scaled: ``x * 1.0`` is ``x``)."""
         sq, vec = self._sq, self._vec
         np.matmul(a.T, a, out=sq)
-        sq *= w
+        if w != 1.0:
+            sq *= w
         self.hess += sq
         np.matmul(a.T, b, out=vec)
-        vec *= w
+        if w != 1.0:
+            vec *= w
         self.grad -= vec
 
-    def add_force_sum(self, b: np.ndarray) -> None:
+    # The exact terms below touch a few entries each; they are computed on Python floats
+    # (one read and one write of the entries they change, the same IEEE operations in the
+    # same order as numpy's elementwise ones), cheaper than numpy on arrays this small.
+
+    def add_force_sum(self, b: Sequence[float]) -> None:
         """``momentum_w ||sum_i f_i - b||^2`` (the linear momentum rate): its gradient (its
         Hessian is in the constant part); in its turn, right after the swing foot's term."""
-        self._grad_f3 -= self.momentum_w * b
+        mw = self.momentum_w
+        mb = (mw * b[0], mw * b[1], mw * b[2])
+        g = self._grad_f.tolist()
+        self._grad_f[:] = [gi - mb[i % 3] for i, gi in enumerate(g)]
 
     def add_cop(self, d: np.ndarray, w: float) -> None:
         """``w (sum_i d_i f_{z,i})^2`` (the CoP residual, target 0): ``a^T b = 0``."""
@@ -295,16 +313,28 @@ class TsidQP:
         dd *= w
         self._fz_fz += dd
 
-    def add_joint_targets(self, b: np.ndarray, w: float) -> None:
+    def add_cop_xy(self, dx: Sequence[float], dy: Sequence[float], wx: float, wy: float) -> None:
+        """:meth:`add_cop` on x (offsets ``dx`` of the points from the CoP, weight ``wx``),
+        then on y (``dy``, ``wy``): ``(h + (dx_i dx_j) w_x) + (dy_i dy_j) w_y``."""
+        h = self._fz_fz.tolist()
+        r = range(len(dx))
+        self._fz_fz[:] = [
+            [(h[i][j] + dx[i] * dx[j] * wx) + dy[i] * dy[j] * wy for j in r] for i in r
+        ]
+
+    def add_joint_targets(self, b: Sequence[float], w: float) -> None:
         """``w ||qdd_{6:} - b||^2`` (posture): the identity on the joints' accelerations."""
         self._q_diag += w
-        self._grad_q -= w * b
+        g = self._grad_q.tolist()
+        self._grad_q[:] = [gi - w * bi for gi, bi in zip(g, b, strict=True)]
 
     def add_force_rate(self, f_prev: np.ndarray) -> None:
         """``rate_w ||f - f_prev||^2``: the last cost term (after all of the others)."""
         if self.nf:
-            self._f_diag += self.rate_w
-            self._grad_f -= self.rate_w * f_prev
+            rw = self.rate_w
+            self._f_diag += rw
+            g = self._grad_f.tolist()
+            self._grad_f[:] = [gi - rw * fi for gi, fi in zip(g, f_prev.tolist(), strict=True)]
 
 
 def solve_tsid(
@@ -321,27 +351,27 @@ def solve_tsid(
 ) -> TsidResult:
     """The QP of the module docstring on ``qp``'s accumulated cost (the force rate included)
     and the constraints of :func:`solve_tsid_dense` (same arguments, and ``neg_tau_lim =
-    -tau_lim``), written into ``qp``'s arrays."""
-    nv, n_eq, nb = qp.nv, qp.n_eq, qp.n_base
-    a, bu, bl = qp.a, qp.bu, qp.bl
-    a[:6, :nv] = m_full[:6]
-    np.negative(jc[:, :6].T, out=a[:6, nv:])
-    a[6:n_eq, :nv] = eq_a
-    np.negative(h[:6], out=bu[:6])
-    bl[:6] = bu[:6]
-    bu[6:n_eq] = bl[6:n_eq] = eq_b
+    -tau_lim``), written into ``qp``'s arrays (through views kept on ``qp``)."""
+    nv = qp.nv
+    qp._a_base_q[:] = m_full[:6]
+    np.negative(jc[:, :6].T, out=qp._a_base_f)
+    qp._a_eq[:] = eq_a
+    np.negative(h[:6], out=qp._bu_base)
+    qp._bu_eq[:] = eq_b
+    qp._bl_all_eq[:] = qp._bu_all_eq  # equalities: the lower bounds are the upper
     qp._cu[:] = fz_hi
     qp._cl[:] = fz_lo
-    a[nb:, :nv] = m_full[6:]
-    np.negative(jc[:, 6:].T, out=a[nb:, nv:])
-    np.subtract(tau_lim, h[6:], out=bu[nb:])
-    np.subtract(neg_tau_lim, h[6:], out=bl[nb:])
+    m_act, h_act, jt_act = m_full[6:], h[6:], jc[:, 6:].T
+    qp._a_tau_q[:] = m_act
+    np.negative(jt_act, out=qp._a_tau_f)
+    np.subtract(tau_lim, h_act, out=qp._bu_tau)
+    np.subtract(neg_tau_lim, h_act, out=qp._bl_tau)
     solve = qp._daqp.solve
-    x, _, flag, _ = solve(qp.hess, qp.grad, a, bu, bl, qp.sense)
+    x, _, flag, _ = solve(qp.hess, qp.grad, qp.a, qp.bu, qp.bl, qp.sense)
     if flag < 1:
-        x, _, flag2, _ = solve(qp.hess, qp.grad, a[:nb], bu[:nb], bl[:nb], qp.sense[:nb])
+        x, _, flag2, _ = solve(qp.hess, qp.grad, *qp._no_tau)
         flag = 0 if flag2 >= 1 else flag2
     x = np.asarray(x)
     qdd, f = x[:nv], x[nv:]
-    tau = m_full[6:] @ qdd + h[6:] - (jc[:, 6:].T @ f if qp.nf else 0.0)
+    tau = m_act @ qdd + h_act - (jt_act @ f if qp.nf else 0.0)
     return TsidResult(qdd, f, tau, int(flag))
