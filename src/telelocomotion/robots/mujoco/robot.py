@@ -147,8 +147,8 @@ class _TsidBuffers:
     """The TSID QP's arrays for one number of held feet (two contact points each), kept
     between physics steps: its :class:`~.tsid.TsidQP`, the contact Jacobians (and a view of
     each point's three rows, MuJoCo's output), the held feet's constraint rows (a view of
-    each foot's five), the cost rows (their zero columns stay zero), and the index maps that
-    put the moment rows of the angular momentum term in place in one gather and one scatter.
+    each foot's five), the cost rows (their zero columns stay zero), and the flat indices
+    that put the moment rows of the angular momentum term in place in one scatter.
     """
 
     def __init__(self, nv: int, n_held: int, w: WbcParams) -> None:
@@ -169,19 +169,12 @@ class _TsidBuffers:
         self.swing_a = np.zeros((5, n))
         self.swing_b = np.zeros(5)
         self.ang_a = np.zeros((3, n))
-        # The moment rows r x f (wrench_matrix's rows 3-5) on the forces' columns: entry
-        # (row, 3 i + col) of ang_a[:, nv:] is sign * r[i, comp], the negated ones first.
-        entries = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (1, 0, 2), (2, 1, 0))
-        self.moment_n_neg = 3 * k
-        self.moment_src = np.array(
-            [3 * i + comp for _, _, comp in entries[:3] for i in range(k)]
-            + [3 * i + comp for _, _, comp in entries[3:] for i in range(k)],
-            dtype=np.intp,
-        )
+        # The moment rows r x f (wrench_matrix's rows 3-5) on the forces' columns: the flat
+        # indices in ang_a of -r_z, -r_x, -r_y, r_y, r_z, r_x of the k points (in that order):
+        # entries (0, 3 i + 1), (1, 3 i + 2), (2, 3 i), (0, 3 i + 2), (1, 3 i), (2, 3 i + 1).
+        entries = ((0, 1), (1, 2), (2, 0), (0, 2), (1, 0), (2, 1))
         self.moment_dst = np.array(
-            [row * n + nv + 3 * i + col for row, col, _ in entries[:3] for i in range(k)]
-            + [row * n + nv + 3 * i + col for row, col, _ in entries[3:] for i in range(k)],
-            dtype=np.intp,
+            [row * n + nv + 3 * i + col for row, col in entries for i in range(k)], dtype=np.intp
         )
         self.att_a = np.zeros((3, n))
 
@@ -249,6 +242,7 @@ class MujocoRobot:
         self._mfull = np.zeros((model.nv, model.nv))
         self._h = np.zeros(model.nv)
         self._q_nominal = info.qpos0[7:].tolist()
+        self._sole_sites = np.array(info.sole_sites, dtype=np.intp)
         self._tsid_bufs: dict[int, _TsidBuffers] = {}
         self._contact_buf = np.zeros((4, 6))  # mj_contactForce's output, a row a contact
         self._neg_tau_max = -self._tau_max
@@ -327,16 +321,17 @@ class MujocoRobot:
         return {"kind": "mujoco", **to_plain(self.params)}
 
     def state(self) -> RobotState:
-        c, v = self._com, self._vcom
+        c0, c1, _ = self._com.tolist()
+        v0, v1, _ = self._vcom.tolist()
         sl, sr = self._soles
         return RobotState(
             self.t,
-            float(c[0]),
-            float(v[0]),
-            float(c[1]),
-            float(v[1]),
-            FootState(float(sl[0]), float(sl[1]), float(sl[2]), self.loads[0]),
-            FootState(float(sr[0]), float(sr[1]), float(sr[2]), self.loads[1]),
+            c0,
+            v0,
+            c1,
+            v1,
+            FootState(*sl.tolist(), self.loads[0]),
+            FootState(*sr.tolist(), self.loads[1]),
             self.support,
             self.cop_x,
             self.cop_y,
@@ -430,7 +425,7 @@ class MujocoRobot:
             r = com - d.xipos[self._torso]
             xf[0], xf[1], xf[2] = fx, fy, 0.0
             xf[3:6] = np.cross(r, (fx, fy, 0.0))
-        elif xf.any():
+        elif any(xf.tolist()):
             xf[:] = 0.0
         mj.mj_step2(m, d)
         self._read_contacts()
@@ -637,12 +632,12 @@ class MujocoRobot:
                 mj.mj_jacDot(m, d, adot[:3], jrd, d.site_xpos[site], bodies[leg])
                 rf = d.xmat[bodies[leg]].reshape(3, 3)
                 ry, rz = rf[:, 1], rf[:, 2]
-                np.matmul(ry, jacr, out=a[3])
-                np.matmul(rz, jacr, out=a[4])
-                np.matmul(ry, jrd, out=adot[3])
-                np.matmul(rz, jrd, out=adot[4])
-                np.matmul(adot, qd, out=acc[5 * held : 5 * held + 5])
-                np.matmul(a, qd, out=vel[5 * held : 5 * held + 5])
+                ry.dot(jacr, a[3])
+                rz.dot(jacr, a[4])
+                ry.dot(jrd, adot[3])
+                rz.dot(jrd, adot[4])
+                adot.dot(qd, acc[5 * held : 5 * held + 5])
+                a.dot(qd, vel[5 * held : 5 * held + 5])
                 held += 1
             else:
                 self._tsid_swing_term(qp, bufs, leg, site, cmd, dt)
@@ -654,7 +649,7 @@ class MujocoRobot:
         # height PD (as the force QP's wrench).
         if k:
             c0, c1, c2 = com.tolist()
-            xs, ys, _ = zip(*pts.tolist(), strict=True)  # min and max are exact on floats
+            xs, ys, zs = zip(*pts.tolist(), strict=True)  # min and max are exact on floats
             px = _clip_inside(cmd.cop_x_m, min(xs), max(xs), w.cop_margin_m)
             py = _clip_inside(cmd.cop_y_m, min(ys), max(ys), w.cop_margin_m)
             vz = float(self._vcom[2])
@@ -670,12 +665,11 @@ class MujocoRobot:
                     qp.add_cop(pts[:, 0] - px, wx)
                 if wy > 0.0:
                     qp.add_cop(pts[:, 1] - py, wy)
-            # Centroidal angular momentum: the moment rows of wrench_matrix (r x f), put in
-            # place by one gather and one scatter (:class:`_TsidBuffers`).
-            vals = (pts - com).take(bufs.moment_src)
-            neg = vals[: bufs.moment_n_neg]
-            np.negative(neg, out=neg)
-            bufs.ang_a.put(bufs.moment_dst, vals)
+            # Centroidal angular momentum: the moment rows of wrench_matrix (r x f), r = p - c,
+            # put in place by one scatter (:class:`_TsidBuffers`).
+            rx, ry, rz = [x - c0 for x in xs], [y - c1 for y in ys], [z - c2 for z in zs]
+            neg = [-v for v in rz] + [-v for v in rx] + [-v for v in ry]
+            bufs.ang_a.put(bufs.moment_dst, neg + ry + rz + rx)
             mj.mj_subtreeVel(m, d)
             l0, l1, l2 = d.subtree_angmom[self._torso].tolist()
             g_l = -t.angular_gain
@@ -686,7 +680,7 @@ class MujocoRobot:
         rmat = xm.reshape(3, 3)
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = xm.tolist()
         e0, e1, e2 = 0.5 * (r5 - r7), 0.5 * (r6 - r2), 0.5 * (r1 - r3)
-        o0, o1, o2 = (rmat @ qd[3:6]).tolist()
+        o0, o1, o2 = rmat.dot(qd[3:6]).tolist()
         kp, kd = t.attitude_kp, t.attitude_kd
         a = bufs.att_a
         soft = t.attitude_soft_rad
@@ -749,10 +743,10 @@ class MujocoRobot:
         p0, p1, p2 = self._ref_p[leg].tolist()
         v0, v1, v2 = self._ref_v[leg].tolist()
         s0, s1, s2 = d.site_xpos[site].tolist()
-        l0, l1, l2 = (jacp @ qd).tolist()
-        _, w1, w2 = (jacr @ qd).tolist()
-        j0, j1, j2 = (jpd @ qd).tolist()
-        _, k1, k2 = (jrd @ qd).tolist()
+        l0, l1, l2 = jacp.dot(qd).tolist()
+        _, w1, w2 = jacr.dot(qd).tolist()
+        j0, j1, j2 = jpd.dot(qd).tolist()
+        _, k1, k2 = jrd.dot(qd).tolist()
         _, sm1, sm2, sm3, _, _, sm6, _, _ = d.site_xmat[site].tolist()
         ey, ez = 0.5 * (sm6 - sm2), 0.5 * (sm1 - sm3)
         kp, kd = t.swing_kp, t.swing_kd
@@ -846,11 +840,9 @@ class MujocoRobot:
     def _read_contacts(self) -> None:
         """Each foot-floor contact's force (``mj_contactForce``, contact frame) turned into the
         world by one stacked product with the contact frames (``frame^T f``, per contact the
-        same product as one at a time), summed per point in contact order; the loads; the CoP.
-        """
+        same BLAS product as one at a time), summed per point in contact order (on Python
+        floats, from zero, as ``+=`` on a zeroed array); the feet's loads; the CoP."""
         mj, m, d = self._mj, self.model, self.data
-        forces = self.point_forces
-        forces[:] = 0.0
         gl = self._geom_leg
         floor = self.info.floor_geom
         con = d.contact  # the fields of all contacts at once (one wrapper each, not per contact)
@@ -864,6 +856,7 @@ class MujocoRobot:
                 mj.mj_contactForce(m, d, i, buf[len(sel)])
                 sel.append(i)
                 rows.append(2 * leg + k)
+        point = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         fz_sum = px = py = 0.0
         if sel:
             c = len(sel)
@@ -872,14 +865,17 @@ class MujocoRobot:
             if c < len(frames):
                 frames, pos = frames[sel], pos[sel]
             f = np.matmul(frames.transpose(0, 2, 1), buf[:c, :3, None])[:, :, 0]
-            np.add.at(forces.reshape(4, 3), rows, f)
-            for fz, (x, y, _) in zip(f[:, 2].tolist(), pos.tolist(), strict=True):
+            for r, (fx, fy, fz), (x, y, _) in zip(rows, f.tolist(), pos.tolist(), strict=True):
+                p = point[r]
+                p[0] += fx
+                p[1] += fy
+                p[2] += fz
                 fz_sum += fz
                 px += fz * x
                 py += fz * y
+        self.point_forces[:] = (point[:2], point[2:])
         # A foot's load: its two points' f_z, one sum (as .sum(); neither is ever -0).
-        fz = forces[:, :, 2].tolist()
-        self.loads = [fz[0][0] + fz[0][1], fz[1][0] + fz[1][1]]
+        self.loads = [point[0][2] + point[1][2], point[2][2] + point[3][2]]
         if fz_sum > 1e-6:
             self.cop_x, self.cop_y = np.float64(px / fz_sum), np.float64(py / fz_sum)
 
@@ -888,10 +884,8 @@ class MujocoRobot:
         mj.mj_subtreeVel(m, d)
         self._com = d.subtree_com[self._torso].copy()
         self._vcom = d.subtree_linvel[self._torso].copy()
-        self._soles = (
-            d.site_xpos[self.info.sole_sites[0]].copy(),
-            d.site_xpos[self.info.sole_sites[1]].copy(),
-        )
+        soles = d.site_xpos[self._sole_sites]  # both soles, one gather (a copy)
+        self._soles = (soles[0], soles[1])
         p = self.params
         for leg in (0, 1):
             load = self.loads[leg]
@@ -922,7 +916,7 @@ class MujocoRobot:
         self._airborne_s = 0.0 if any(self._loaded) else self._airborne_s + dt
         c = self._com
         if (
-            not np.isfinite(self.data.qpos).all()
+            not all(map(math.isfinite, self.data.qpos.tolist()))
             or c[2] < p.fall_com_height_m
             or self.torso_tilt_rad() > p.fall_tilt_rad
             or self._airborne_s > p.fall_airborne_s

@@ -286,11 +286,11 @@ class TsidQP:
         """``w ||a x - b||^2``, ``a`` (r x n) on the whole ``x``: ``a^T a`` and ``a^T b`` (at
         ``w = 1`` the products are not scaled: ``x * 1.0`` is ``x``)."""
         sq, vec = self._sq, self._vec
-        np.matmul(a.T, a, out=sq)
+        a.T.dot(a, sq)
         if w != 1.0:
             sq *= w
         self.hess += sq
-        np.matmul(a.T, b, out=vec)
+        a.T.dot(b, vec)
         if w != 1.0:
             vec *= w
         self.grad -= vec
@@ -373,5 +373,5 @@ def solve_tsid(
         flag = 0 if flag2 >= 1 else flag2
     x = np.asarray(x)
     qdd, f = x[:nv], x[nv:]
-    tau = m_act @ qdd + h_act - (jt_act @ f if qp.nf else 0.0)
+    tau = m_act.dot(qdd) + h_act - (jt_act @ f if qp.nf else 0.0)
     return TsidResult(qdd, f, tau, int(flag))
