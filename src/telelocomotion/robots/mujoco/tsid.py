@@ -215,14 +215,16 @@ class TsidQP:
 
     The same floating-point operations as :func:`solve_tsid_dense`, in the same order, on every
     entry that is not exactly zero there: the dense terms (:meth:`add_rows`) go through the
-    same BLAS products on arrays of the same shape (``a^T a``, ``a^T b``), and the terms whose
-    products are exact (:meth:`add_force_sum`, :meth:`add_cop`, :meth:`add_joint_targets`,
-    :meth:`add_force_rate`: 0/1 rows, one product an entry) add their few nonzero entries
-    only: adding an exact ``+-0`` is a no-op (the Hessian and gradient never hold ``-0``), so
-    the QP daqp sees is the same, bit for bit, for finite inputs
-    (``tests/test_mujoco_tsid.py`` checks it against the dense assembly). The terms go in the
-    dense assembly's order: swing foot, linear momentum, CoP (x, then y), angular momentum,
-    attitude, posture, force rate.
+    same BLAS routines on arrays of the same shape (``a^T a`` by syrk, ``a^T b`` by gemv, called
+    through ``ndarray.dot``, which makes the call numpy's ``@`` makes for these layouts at a
+    third of its overhead), and the terms whose products are exact (:meth:`add_force_sum`,
+    :meth:`add_cop`, :meth:`add_cop_xy`, :meth:`add_joint_targets`, :meth:`add_force_rate`:
+    0/1 rows, one product an entry) add their few nonzero entries only, on Python floats
+    (IEEE doubles, no fused operations: the same roundings as numpy's elementwise ufuncs):
+    adding an exact ``+-0`` is a no-op (the Hessian and gradient never hold ``-0``), so the QP
+    daqp sees is the same, bit for bit, for finite inputs (``tests/test_mujoco_tsid.py`` checks
+    it against the dense assembly). The terms go in the dense assembly's order: swing foot,
+    linear momentum, CoP (x, then y), angular momentum, attitude, posture, force rate.
     """
 
     def __init__(
@@ -253,7 +255,6 @@ class TsidQP:
         self._q_diag, self._f_diag = diag[6:nv], diag[nv:]
         self._fz_fz = self.hess[nv + 2 :: 3, nv + 2 :: 3]
         self._grad_q, self._grad_f = self.grad[6:nv], self.grad[nv:]
-        self._grad_f3 = self._grad_f.reshape(k, 3)
         # Constraint rows: floating base (6), held feet (5 each), pyramid and f_z (5 a
         # point), torques (nv - 6); the bounds of the first two are set each solve.
         m = n_eq + 5 * k + (nv - 6)
