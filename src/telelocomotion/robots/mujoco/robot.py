@@ -256,6 +256,10 @@ class MujocoRobot:
         d.qpos[:] = q0
         mujoco.mj_step1(model, d)
         mujoco.mj_subtreeVel(model, d)
+        self._subtree_vel_fresh = True
+        """``subtree_*`` (``mj_subtreeVel``) are of the current state: set by :meth:`_estimate`,
+        cleared by a physics step (the state is not touched between the two, as the estimate's
+        CoM and its velocity, which the next step's controller reads, already assume)."""
         # Per-leg control state.
         self.mode = [LegMode.STANCE, LegMode.STANCE]
         self._mode_t = [0.0, 0.0]
@@ -428,6 +432,7 @@ class MujocoRobot:
         elif any(xf.tolist()):
             xf[:] = 0.0
         mj.mj_step2(m, d)
+        self._subtree_vel_fresh = False
         self._read_contacts()
         mj.mj_step1(m, d)
 
@@ -670,7 +675,8 @@ class MujocoRobot:
             rx, ry, rz = [x - c0 for x in xs], [y - c1 for y in ys], [z - c2 for z in zs]
             neg = [-v for v in rz] + [-v for v in rx] + [-v for v in ry]
             bufs.ang_a.put(bufs.moment_dst, neg + ry + rz + rx)
-            mj.mj_subtreeVel(m, d)
+            if not self._subtree_vel_fresh:  # else _estimate's, on this very state
+                mj.mj_subtreeVel(m, d)
             l0, l1, l2 = d.subtree_angmom[self._torso].tolist()
             g_l = -t.angular_gain
             qp.add_rows(bufs.ang_a, np.array((g_l * l0, g_l * l1, g_l * l2)), t.angular_weight)
@@ -882,6 +888,7 @@ class MujocoRobot:
     def _estimate(self) -> None:
         mj, m, d = self._mj, self.model, self.data
         mj.mj_subtreeVel(m, d)
+        self._subtree_vel_fresh = True  # until the next physics step
         self._com = d.subtree_com[self._torso].copy()
         self._vcom = d.subtree_linvel[self._torso].copy()
         soles = d.site_xpos[self._sole_sites]  # both soles, one gather (a copy)

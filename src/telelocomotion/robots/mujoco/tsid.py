@@ -362,7 +362,8 @@ def solve_tsid(
     qp._bl_all_eq[:] = qp._bu_all_eq  # equalities: the lower bounds are the upper
     qp._cu[:] = fz_hi
     qp._cl[:] = fz_lo
-    m_act, h_act, jt_act = m_full[6:], h[6:], jc[:, 6:].T
+    m_act, h_act, jc_act = m_full[6:], h[6:], jc[:, 6:]
+    jt_act = jc_act.T
     qp._a_tau_q[:] = m_act
     np.negative(jt_act, out=qp._a_tau_f)
     np.subtract(tau_lim, h_act, out=qp._bu_tau)
@@ -374,5 +375,5 @@ def solve_tsid(
         flag = 0 if flag2 >= 1 else flag2
     x = np.asarray(x)
     qdd, f = x[:nv], x[nv:]
-    tau = m_act.dot(qdd) + h_act - (jt_act @ f if qp.nf else 0.0)
+    tau = m_act.dot(qdd) + h_act - (f.dot(jc_act) if qp.nf else 0.0)  # f^T J: the same gemv
     return TsidResult(qdd, f, tau, int(flag))
