@@ -59,13 +59,17 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     ticks = round(args.seconds / 0.001)
-    walls = {k: statistics.median(run_once(k, args.seconds)[0] for _ in range(args.repeats))
-             for k in ("lip", "mujoco", "mujoco-tsid")}  # fmt: skip
+    walls, fell = {}, {}
+    for k in ("lip", "mujoco", "mujoco-tsid"):
+        runs = [run_once(k, args.seconds) for _ in range(args.repeats)]
+        walls[k] = statistics.median(w for w, _ in runs)
+        fell[k] = runs[-1][1].robot.state().fell  # the runs are bit-identical: one says for all
     print(f"{'loop':<34}{'wall, s':>9}{'ticks/s':>10}{'x real time':>13}")
     for k, w in walls.items():
+        note = "  (the robot fell: ticks after a fall cost less)" if fell[k] else ""
         print(
             f"{k + ' (controller + robot + layer)':<34}{w:>9.2f}{ticks / w:>10.0f}"
-            f"{args.seconds / w:>13.1f}"
+            f"{args.seconds / w:>13.1f}{note}"
         )
     print(f"full body (force QP) / LIP wall-time ratio: {walls['mujoco'] / walls['lip']:.1f}")
     print(f"full body (TSID) / LIP wall-time ratio: {walls['mujoco-tsid'] / walls['lip']:.1f}")
