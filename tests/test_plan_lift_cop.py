@@ -100,7 +100,8 @@ def test_a_dcm_outside_the_support_on_the_far_side_gets_no_lift_cop():
 PLAN = {
     "robot": {"body": {"foot_width_m": 0.002}},
     "controller": {"balance": {"capture_margin_m": 0.03, "refused_lift_shift_s": 0.1,
-                               "max_lift_wait_s": 0.03, "plan_lift_cop": True}},
+                               "max_lift_wait_s": 0.03, "plan_lift_cop": True,
+                               "predict_landing_delay": True}},
 }  # fmt: skip
 """``examples/lip-line-feet.toml`` less its ``double_support_cop`` (a test below checks the
 two agree)."""
@@ -152,7 +153,7 @@ def test_the_plan_is_what_keeps_a_hull_line_foot_walk_up(tmp_path):
     from telelocomotion.experiments.run import run_experiment
 
     def walk(name, **kw):
-        cfg = _balance(_with("hull"), capture_margin_m=0.04, **kw)
+        cfg = _balance(_with("hull"), capture_margin_m=0.04, predict_landing_delay=False, **kw)
         return run_experiment("walk", tmp_path / name, seed=0, config=cfg, figures=False).metrics
 
     wait_only = walk("wait", plan_lift_cop=False)

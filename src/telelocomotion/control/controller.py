@@ -216,6 +216,21 @@ class BalanceParams:
     the LIP's runs are unchanged); True for the full body (``robots/mujoco/config.py``).
     ``docs/reproduction.md``, "Round eight", gives the measurements."""
 
+    predict_landing_delay: bool = False
+    """Aim the lateral capture placement at the frontal DCM predicted for when the robot will
+    report the touch-down, not for when it is commanded (issue 9, round nine). The prediction's
+    horizon (:func:`~telelocomotion.laws.step_placement.predicted_dcm`, eq. ``LIPeqmain``)
+    gains the delay from the last touch-down command to the robot's report of it, measured on
+    the robot (:attr:`ControllerState.landing_delay_s`). While the foot comes down, the target
+    is aimed again at the DCM predicted for the rest of that delay (outward only, as
+    :func:`~telelocomotion.laws.step_placement.lateral_step_target` always is). On the LIP
+    plant the measured delay is 0 (it lands over the tick after the command, and a support
+    change is dated at the report before the one that shows it), so the option changes
+    nothing there; the full body's foot still has to come down, 20 to 70 ms in which its
+    frontal DCM moves up to several centimetres. False: off (the default; the batch engine
+    refuses it); True for the full body (``robots/mujoco/config.py``).
+    ``docs/reproduction.md``, "Round nine", gives the measurements."""
+
     def __post_init__(self) -> None:
         finite("capture_margin_m", self.capture_margin_m)
         nonnegative("min_foot_gap_m", self.min_foot_gap_m)
@@ -401,6 +416,11 @@ class ControllerState:
     landing_x: float = 0.0
     landing_y: float = 0.0
     """The commanded touch-down target, repeated until the robot reports double support."""
+    touchdown_cmd_t: float | None = None
+    """Robot time of this step's first touch-down command; None before it and in double support."""
+    landing_delay_s: float = 0.0
+    """From the last touch-down command to the robot's report of that touch-down, s (measured
+    on every commanded landing; read only with ``BalanceParams.predict_landing_delay``)."""
     robot_dsp_start_t: float = 0.0
     robot_liftoff_t: float = 0.0
     stance_x: float = 0.0
@@ -600,6 +620,9 @@ class TelelocomotionController:
         s.robot_support = new
         stance = new.stance
         if stance is None:  # touch-down
+            if s.touchdown_cmd_t is not None:
+                s.landing_delay_s = max(0.0, t_event - s.touchdown_cmd_t)
+            s.touchdown_cmd_t = None
             s.robot_dsp_start_t = t_event
             s.robot_mid_y = 0.5 * (r.left.y_m + r.right.y_m)
             s.cmd_support = Support.DOUBLE
@@ -610,6 +633,7 @@ class TelelocomotionController:
         swing = (prev or r).foot(stance.other)
         s.swing_x0, s.swing_y0 = swing.x_m, swing.y_m
         s.robot_liftoff_t = t_event
+        s.touchdown_cmd_t = None
         s.robot_steps += 1
         if s.cmd_support is not new:  # not the lift commanded: the robot's, so not an own step
             s.cmd_support = new
@@ -802,7 +826,10 @@ class TelelocomotionController:
                 xi_y = dcm(r.com_y_m, r.com_vy_mps, wr)
                 side = -1.0 if left else 1.0  # where the swing foot lands: right of a left stance
                 if bal.capture_margin_m >= 0.0:
-                    xi_td = predicted_dcm(xi_y, r.cop_y_m, wr, max(0.0, duration - phase_t))
+                    horizon = max(0.0, duration - phase_t)
+                    if bal.predict_landing_delay:
+                        horizon += s.landing_delay_s
+                    xi_td = predicted_dcm(xi_y, r.cop_y_m, wr, horizon)
                     swing_y = lateral_step_target(
                         swing_y, robot_stance_y, xi_td, side, self._half_w,
                         bal.capture_margin_m, bal.min_foot_gap_m, bal.max_step_width_m,
@@ -829,9 +856,26 @@ class TelelocomotionController:
                 swing_x, swing_z = target, 0.0
                 s.landing_x, s.landing_y = target, swing_y
                 s.own_step = False
+                if s.touchdown_cmd_t is None:
+                    s.touchdown_cmd_t = t
             else:
                 swing_x = swing_blend(s.swing_x0, target, phase_t / duration)
         elif s.robot_support is not DOUBLE:  # a touch-down commanded, not yet reported
+            if (
+                bal is not None
+                and bal.predict_landing_delay
+                and bal.capture_margin_m >= 0.0
+                and s.touchdown_cmd_t is not None
+            ):
+                # Aim again at the DCM predicted for the rest of the measured landing delay.
+                left = s.robot_support is Support.LEFT
+                stance_y = (rl if left else rr).y_m
+                rest = max(0.0, s.landing_delay_s - (t - s.touchdown_cmd_t))
+                xi_td = predicted_dcm(dcm(r.com_y_m, r.com_vy_mps, wr), r.cop_y_m, wr, rest)
+                s.landing_y = lateral_step_target(
+                    s.landing_y, stance_y, xi_td, -1.0 if left else 1.0, self._half_w,
+                    bal.capture_margin_m, bal.min_foot_gap_m, bal.max_step_width_m,
+                )  # fmt: skip
             swing_x, swing_y = s.landing_x, s.landing_y
         # ---------------- haptics (HMIforce, virtualspringeq, frontal)
         share = self._share

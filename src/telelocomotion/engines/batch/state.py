@@ -223,6 +223,11 @@ def controller_params(p: ControllerParams) -> np.ndarray:
             "the batch engine does not port BalanceParams.plan_lift_cop (the full body's "
             "line-foot rule): run this controller with the reference engine"
         )
+    if c._bal is not None and bal.predict_landing_delay:
+        raise ValueError(
+            "the batch engine does not port BalanceParams.predict_landing_delay (the full "
+            "body's landing rule): run this controller with the reference engine"
+        )
     v = {
         "mh": c._mh, "wh": c._wh, "hh": c._hh, "weight_h": c._weight_h, "mr": c._mr,
         "wr": c._wr, "hr": c._hr, "weight_r": c._weight_r, "kx": c._kx, "ky": c._ky,

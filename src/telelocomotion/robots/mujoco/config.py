@@ -34,6 +34,7 @@ FULL_BODY_CONTROLLER: dict[str, Any] = {
         "refused_lift_shift_s": 0.1,
         "max_lift_wait_s": 0.03,
         "plan_lift_cop": True,
+        "predict_landing_delay": True,
     },
     # "capture_margin_m" (round nine; 4 cm from round one to eight, the LIP's 2 cm): the
     # lateral capture placement aims the predicted frontal DCM 3 cm inside the double support.
@@ -68,6 +69,14 @@ FULL_BODY_CONTROLLER: dict[str, Any] = {
     # sideways push from 4/20 falls to 0/20, both with the 4 cm margin of the time
     # (docs/reproduction.md, "Round nine"; tests/test_mujoco_robot.py holds the push kept
     # and the model error cut to under a third).
+    # "predict_landing_delay" (round nine): the lateral capture placement aims at the frontal
+    # DCM predicted for when the robot reports the touch-down, 20 to 70 ms after the command
+    # on the full body, measured on each landing. With it, against without (20 seeds, runs
+    # that ended fallen): the walk 0/20 either way (seeds 0-39: 1/40 either way), the push
+    # and stepping in place 0/20, the sideways push 7/20 against 11/20, and the walk of 20
+    # sampled pilots 9/20 against 16/20 (one of whose landings, without it, left the DCM
+    # 3.4 cm outside the foot that landed). Its neighbourhood is steep: with a 3.5 cm margin
+    # the walk falls 14/20 (the robot outruns its reference).
 }
 
 
