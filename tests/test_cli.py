@@ -196,7 +196,7 @@ def test_study_table_counts_every_run_that_ended_fallen(tmp_path, monkeypatch):
     def fake_study(name, seeds, out_dir, **kw):
         return {
             "experiment": name, "seeds": list(runs), "interrupted": False, "falls": 3,
-            "standing_seeds": [0], "robot_falls": 1, "pilot_falls": 1, "pilot_left": 1,
+            "fall_seeds": [1, 2, 3], "robot_falls": 1, "pilot_falls": 1, "pilot_left": 1,
             "robot_fall_seeds": [2], "pilot_fall_seeds": [3], "pilot_left_seeds": [1],
             "metrics": {},
         }  # fmt: skip

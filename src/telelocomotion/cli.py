@@ -560,9 +560,8 @@ def study(
         table.add_column(col, justify="left" if col in ("experiment", "metric") else "right")
     for s in summaries:
         n = len(s["seeds"])
-        fell = [k for k in s["seeds"] if k not in s["standing_seeds"]]
         table.add_row(s["experiment"], "runs ended fallen", "0", f"{s['falls']}/{n}",
-                      _seeds(fell))  # fmt: skip
+                      _seeds(s["fall_seeds"]))  # fmt: skip
         table.add_row(s["experiment"], "robot fell first", "0", f"{s['robot_falls']}/{n}",
                       _seeds(s["robot_fall_seeds"]))  # fmt: skip
         table.add_row(s["experiment"], "pilot fell", "", f"{s['pilot_falls']}/{n}",

@@ -829,11 +829,7 @@ class TelelocomotionController:
                     horizon = max(0.0, duration - phase_t)
                     if bal.predict_landing_delay:
                         horizon += s.landing_delay_s
-                    xi_td = predicted_dcm(xi_y, r.cop_y_m, wr, horizon)
-                    swing_y = lateral_step_target(
-                        swing_y, robot_stance_y, xi_td, side, self._half_w,
-                        bal.capture_margin_m, bal.min_foot_gap_m, bal.max_step_width_m,
-                    )  # fmt: skip
+                    swing_y = self._capture_y(r, xi_y, swing_y, robot_stance_y, side, horizon)
                 if bal.own_steps and phase_t >= 0.25 * bal.own_step_time_s:
                     reach = side * (xi_y - robot_stance_y)
                     if reach < -self._half_w:
@@ -869,12 +865,10 @@ class TelelocomotionController:
             ):
                 # Aim again at the DCM predicted for the rest of the measured landing delay.
                 left = s.robot_support is Support.LEFT
-                stance_y = (rl if left else rr).y_m
                 rest = max(0.0, s.landing_delay_s - (t - s.touchdown_cmd_t))
-                xi_td = predicted_dcm(dcm(r.com_y_m, r.com_vy_mps, wr), r.cop_y_m, wr, rest)
-                s.landing_y = lateral_step_target(
-                    s.landing_y, stance_y, xi_td, -1.0 if left else 1.0, self._half_w,
-                    bal.capture_margin_m, bal.min_foot_gap_m, bal.max_step_width_m,
+                s.landing_y = self._capture_y(
+                    r, dcm(r.com_y_m, r.com_vy_mps, wr), s.landing_y, (rl if left else rr).y_m,
+                    -1.0 if left else 1.0, rest,
                 )  # fmt: skip
             swing_x, swing_y = s.landing_x, s.landing_y
         # ---------------- haptics (HMIforce, virtualspringeq, frontal)
@@ -909,6 +903,21 @@ class TelelocomotionController:
             RobotCommand(cop_x, cop_y, support, swing_x, swing_y, swing_z),
             HapticCommand(fx_b, f_s, fy_b),
         )
+
+    def _capture_y(
+        self, r: RobotState, xi_y: float, copy_y: float, stance_y: float, side: float,
+        horizon_s: float,
+    ) -> float:  # fmt: skip
+        """The lateral capture placement (BalanceParams.capture_margin_m): ``copy_y`` moved out
+        as far as the frontal DCM ``xi_y`` predicted ``horizon_s`` ahead under the applied CoP
+        needs (:func:`predicted_dcm`, :func:`lateral_step_target`), world frame, m."""
+        bal = self._bal
+        assert bal is not None
+        xi_td = predicted_dcm(xi_y, r.cop_y_m, self._wr, horizon_s)
+        return lateral_step_target(
+            copy_y, stance_y, xi_td, side, self._half_w,
+            bal.capture_margin_m, bal.min_foot_gap_m, bal.max_step_width_m,
+        )  # fmt: skip
 
     def _can_lift(self, r: RobotState, stance: Side) -> bool:
         """Whether the robot may stand on ``stance`` and lift the other foot (BalanceParams):

@@ -169,7 +169,7 @@ def run_study(
         "pilot": (pilot or PilotChoice()).kind,
         "robot": robot,
         "falls": sum(bool(r["fell"]) for r in runs),
-        "standing_seeds": [s for s, r in zip(done, runs, strict=True) if not r["fell"]],
+        "fall_seeds": [s for s, r in zip(done, runs, strict=True) if r["fell"]],
         "robot_falls": outcomes.count("robot"),
         "pilot_falls": outcomes.count("pilot"),
         "pilot_left": outcomes.count("pilot-left"),
